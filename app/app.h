@@ -162,5 +162,6 @@ const char *tc_default_config(void);
 
 int tc_cmd_run(int argc, char **argv);
 int tc_cmd_export(int argc, char **argv);
+int tc_cmd_twin(int argc, char **argv);
 
 #endif

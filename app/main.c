@@ -17,6 +17,7 @@ struct command {
 static const struct command commands[] = {
 	{"run", tc_cmd_run, "run a whole thermal contraction test and record it"},
 	{"export", tc_cmd_export, "write a session's datasets as CSV files"},
+	{"twin", tc_cmd_twin, "run the coupled FDM-DEM twin along the program; calibrate it"},
 };
 
 static void usage(FILE *f)

@@ -605,3 +605,22 @@ int tc_config_set_final(struct tc_config *cfg, double final_C)
 	}
 	return tc_config_refresh_text(cfg);
 }
+
+int tc_config_set_mixture(struct tc_config *cfg, const char *name)
+{
+	config_setting_t *rig = config_lookup(cfg->tree, "rig");
+	struct tc_material_cfg m;
+	struct tc_cfg_ctx cx = {.label = cfg->path};
+	int rc;
+
+	if (!rig)
+		return tc_err(-EINVAL, "config: no rig group");
+	config_setting_remove(rig, "mixture");
+	config_setting_set_string(config_setting_add(rig, "mixture", CONFIG_TYPE_STRING), name);
+	rc = resolve_group(&cx, cfg, rig, "mixture", NULL, "materials", "material",
+			   parse_asphalt_cb, &m);
+	if (rc < 0)
+		return tc_err_prefix(rc, "--mixture %s", name);
+	cfg->mixture = m;
+	return tc_config_refresh_text(cfg);
+}

@@ -127,6 +127,8 @@ void tc_config_free(struct tc_config *cfg);
 
 /* Overrides the final temperature (--final T); refuses values outside the chamber's limits. */
 int tc_config_set_final(struct tc_config *cfg, double final_C);
+/* Replaces the mixture (--mixture NAME: materials/NAME.conf beside the rig file, or a path). */
+int tc_config_set_mixture(struct tc_config *cfg, const char *name);
 /* Regenerates cfg->text from the tree (after overrides). */
 int tc_config_refresh_text(struct tc_config *cfg);
 

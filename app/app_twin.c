@@ -1,0 +1,407 @@
+/*
+ * app_twin.c - `tcrig twin`: runs the twin along the test program and reports α per gauge and
+ * R at the end of the final hold beside RIG.md's measurements; with --vtk it writes ParaView
+ * files over time; --calibrate fits the gravel and interlayer to the SMA13 composite rows and
+ * writes them to twin.conf; --triaxial runs a simulated triaxial test of the DEM packing.
+ */
+#include "app.h"
+#include "../twin/twin.h"
+
+#include <getopt.h>
+#include <jansson.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+
+static void usage(FILE *f)
+{
+	fprintf(f, "usage: tcrig twin [-c twin.conf] [--rig rig.conf] [--mixture SMA13|AC16|AC20]\n"
+		   "                  [--final T] [--gravel dem|linear|mc] [--effects a,b] [--json]\n"
+		   "                  [--vtk DIR] [--zone MM] [--size-cut MM] [--cache DIR]\n"
+		   "       tcrig twin --calibrate [-c twin.conf] [--gravel G]\n"
+		   "       tcrig twin --triaxial [--json]\n"
+		   "       tcrig twin --effects-list\n\n"
+		   "Runs the twin along the test program (the setpoint as the air) and prints α of\n"
+		   "every gauge and R at the end of the final hold, beside RIG.md's Table 3.\n"
+		   "  -c FILE         the twin's configuration (default: twin.conf beside the rig)\n"
+		   "  --rig FILE      the rig's configuration (default: config/rig.conf)\n"
+		   "  --json          one JSON object: mixture, final_C, gravel, effects, alpha, R,\n"
+		   "                  particles, wall_s\n"
+		   "  --vtk DIR       ParaView files every 30 min of the program (DIR/twin.pvd)\n"
+		   "  --calibrate     fit twin.calibration.params to the SMA13 composite rows and\n"
+		   "                  write them to the twin's configuration file\n"
+		   "  --triaxial      triaxial test of the DEM packing at 27.6, 68.9, 103.4 kPa\n");
+}
+
+struct twin_args {
+	const char *rig, *mixture, *vtk;
+	double final_C;
+	int json, calibrate, triaxial, list;
+	struct tc_twin_opts o;
+};
+
+static int parse_args(int argc, char **argv, struct twin_args *a)
+{
+	static const struct option lo[] = {
+		{"rig", required_argument, NULL, 'r'},	   {"mixture", required_argument, NULL, 'm'},
+		{"final", required_argument, NULL, 'f'},   {"gravel", required_argument, NULL, 'g'},
+		{"effects", required_argument, NULL, 'e'}, {"json", no_argument, NULL, 'j'},
+		{"vtk", required_argument, NULL, 'v'},	   {"zone", required_argument, NULL, 'z'},
+		{"size-cut", required_argument, NULL, 's'}, {"cache", required_argument, NULL, 'C'},
+		{"calibrate", no_argument, NULL, 'K'},	   {"triaxial", no_argument, NULL, 'T'},
+		{"effects-list", no_argument, NULL, 'L'},  {"quiet", no_argument, NULL, 'q'},
+		{"help", no_argument, NULL, 'h'},	   {NULL, 0, NULL, 0}};
+	int c;
+	char *end;
+
+	memset(a, 0, sizeof(*a));
+	tc_twin_opts_init(&a->o);
+	a->final_C = NAN;
+	optind = 1;
+	while ((c = getopt_long(argc, argv, "c:h", lo, NULL)) != -1) {
+		switch (c) {
+		case 'c':
+			a->o.config = optarg;
+			break;
+		case 'r':
+			a->rig = optarg;
+			break;
+		case 'm':
+			a->mixture = optarg;
+			break;
+		case 'f':
+			a->final_C = strtod(optarg, &end);
+			if (end == optarg || *end)
+				return tc_err(-EINVAL, "--final %s: expected a temperature in °C",
+					      optarg);
+			break;
+		case 'g':
+			a->o.gravel = optarg;
+			break;
+		case 'e':
+			a->o.effects = optarg;
+			break;
+		case 'j':
+			a->json = 1;
+			break;
+		case 'v':
+			a->vtk = optarg;
+			break;
+		case 'z':
+		case 's': {
+			double v = strtod(optarg, &end);
+			if (end == optarg || *end)
+				return tc_err(-EINVAL, "--%s %s: expected a size in mm",
+					      c == 'z' ? "zone" : "size-cut", optarg);
+			if (c == 'z')
+				a->o.zone_mm = v;
+			else
+				a->o.size_cut_mm = v;
+			break;
+		}
+		case 'C':
+			a->o.cache_dir = optarg;
+			break;
+		case 'K':
+			a->calibrate = 1;
+			break;
+		case 'T':
+			a->triaxial = 1;
+			break;
+		case 'L':
+			a->list = 1;
+			break;
+		case 'q':
+			a->o.quiet = 1;
+			break;
+		case 'h':
+			usage(stdout);
+			return 1;
+		default:
+			usage(stderr);
+			return tc_err(-EINVAL, "tcrig twin: bad usage");
+		}
+	}
+	if (optind < argc)
+		return tc_err(-EINVAL, "tcrig twin: unexpected argument \"%s\"", argv[optind]);
+	return 0;
+}
+
+static void list_effects(void)
+{
+	for (int i = 0; i < tc_effect_count(); i++) {
+		const struct tc_effect_ops *e = tc_effect_at(i);
+		char hooks[128];
+
+		tc_effect_hook_names(e->hooks, hooks, sizeof(hooks));
+		printf("%-20s %s (changes: %s)\n", e->name, e->summary, hooks);
+		for (int k = 0; k < e->nparam; k++)
+			printf("    %-16s default %-8g in [%g, %g] %s  %s\n", e->param[k].name,
+			       e->param[k].def, e->param[k].lo, e->param[k].hi, e->param[k].unit,
+			       e->param[k].what);
+	}
+}
+
+static int interval_index(const struct tc_config *cfg)
+{
+	for (int k = 0; k < TC_N_INTERVALS; k++)
+		if (fabs(cfg->mixture.ref.final_C[k] - cfg->program.final_C) < 1e-6)
+			return k;
+	return -1;
+}
+
+/* RIG.md's value for a strain channel at this interval (NaN where none). */
+static double reference_alpha(const struct tc_config *cfg, int ch)
+{
+	const struct tc_reference_alpha *r = &cfg->mixture.ref;
+	const struct tc_channel_cfg *c = &cfg->ch[ch];
+	int k = interval_index(cfg), top = c->depth_frac < 0.4;
+
+	if (k < 0)
+		return NAN;
+	if (strcmp(c->specimen, "free") == 0)
+		return top ? r->free_1_5[k] : r->free_3_5[k];
+	if (strcmp(c->specimen, "composite") == 0)
+		return top ? r->composite_1_5[k] : r->composite_3_5[k];
+	return NAN;
+}
+
+static int run_vtk(struct tc_twin *tw, const struct tc_config *cfg, const char *dir,
+		   struct tc_twin_result *res)
+{
+	double *t = NULL, *air = NULL, times[64], w0 = tc_wall_now();
+	size_t n = 0;
+	int rc, frames = 0;
+	struct tc_twin_info info;
+
+	if (mkdir(dir, 0777) < 0 && errno != EEXIST)
+		return tc_err(-errno, "--vtk %s: cannot create: %s", dir, strerror(errno));
+	rc = tc_twin_program_history(cfg, &t, &air, &n);
+	if (rc < 0)
+		return rc;
+	rc = tc_twin_reset(tw);
+	for (size_t i = 0; i < n && rc >= 0; i++) {
+		rc = tc_twin_advance(tw, t[i], air[i]);
+		if (rc >= 0 && ((long)t[i] % 1800 == 0 || i == n - 1) && frames < 64) {
+			rc = tc_twin_write_vtk(tw, dir, frames);
+			times[frames++] = t[i];
+		}
+	}
+	tc_twin_info(tw, &info);
+	if (rc >= 0)
+		rc = tc_twin_write_pvd(dir, times, frames, info.particles > 0);
+	/* and the α of the same run */
+	if (rc >= 0)
+		rc = tc_twin_run(tw, t, air, n, NULL, res);
+	res->wall_s = tc_wall_now() - w0;
+	free(t);
+	free(air);
+	return rc;
+}
+
+static void print_human(const struct tc_config *cfg, const struct tc_twin_info *info,
+			const struct tc_twin_result *res)
+{
+	int k = interval_index(cfg);
+
+	printf("twin: %s, %g → %g °C, gravel %s", cfg->mixture.name, cfg->program.initial_C,
+	       cfg->program.final_C, info->gravel_name);
+	if (info->gravel == TC_GRAVEL_DEM)
+		printf(" (%d particles, size cut %.3g mm, porosity %.3f)", info->particles,
+		       info->size_cut_mm, info->porosity);
+	printf(", zones %.3g mm, effects %s\n", info->zone_mm,
+	       info->effects[0] ? info->effects : "none");
+	printf("  %-10s %-6s %12s %10s %8s\n", "specimen", "gauge", "α (10⁻⁶/°C)", "RIG.md",
+	       "error");
+	for (int i = 0; i < res->nstrain; i++) {
+		const struct tc_channel_cfg *ch = &cfg->ch[res->strain_idx[i]];
+		double ref = reference_alpha(cfg, res->strain_idx[i]);
+		const char *g = strchr(ch->name, '-');
+
+		printf("  %-10s %-6s %12.2f", ch->specimen, g ? g + 1 : ch->name, res->alpha[i]);
+		if (isfinite(ref))
+			printf(" %10.1f %+7.1f %%", ref, 100 * (res->alpha[i] - ref) / ref);
+		printf("\n");
+	}
+	printf("  %-17s %12.3f", "R", res->R);
+	if (k >= 0 && isfinite(cfg->mixture.ref.R[k]))
+		printf(" %10.2f %+8.3f", cfg->mixture.ref.R[k], res->R - cfg->mixture.ref.R[k]);
+	printf("\n  %d mechanics steps, %ld solver iterations, %.2f s wall\n", res->steps,
+	       res->iterations, res->wall_s);
+}
+
+static void print_json(const struct tc_config *cfg, const struct tc_twin_info *info,
+		       const struct tc_twin_result *res)
+{
+	json_t *o = json_object(), *al = json_object(), *ef = json_array();
+	char buf[256], *save = NULL;
+	char *s;
+
+	json_object_set_new(o, "mixture", json_string(cfg->mixture.name));
+	json_object_set_new(o, "final_C", json_real(cfg->program.final_C));
+	json_object_set_new(o, "gravel", json_string(info->gravel_name));
+	tc_strlcpy(buf, info->effects, sizeof(buf));
+	for (char *tok = strtok_r(buf, ",", &save); tok; tok = strtok_r(NULL, ",", &save))
+		json_array_append_new(ef, json_string(tok));
+	json_object_set_new(o, "effects", ef);
+	for (int i = 0; i < res->nstrain; i++) {
+		const struct tc_channel_cfg *ch = &cfg->ch[res->strain_idx[i]];
+
+		if (strcmp(ch->specimen, "free") && strcmp(ch->specimen, "composite"))
+			continue;
+		json_object_set_new(al, ch->name, isfinite(res->alpha[i]) ? json_real(res->alpha[i])
+									    : json_null());
+	}
+	json_object_set_new(o, "alpha", al);
+	json_object_set_new(o, "R", isfinite(res->R) ? json_real(res->R) : json_null());
+	json_object_set_new(o, "particles", json_integer(info->particles));
+	json_object_set_new(o, "wall_s", json_real(res->wall_s));
+	s = json_dumps(o, JSON_REAL_PRECISION(8));
+	printf("%s\n", s);
+	free(s);
+	json_decref(o);
+}
+
+static int cmd_calibrate(const struct tc_config *cfg, struct twin_args *a)
+{
+	struct tc_calib_result res;
+	int rc = tc_twin_calibrate(cfg, &a->o, &res, a->o.quiet ? NULL : stderr);
+	char path[TC_PATH_LEN * 2];
+
+	if (rc < 0)
+		return rc;
+	if (a->o.config)
+		snprintf(path, sizeof(path), "%s", a->o.config);
+	else
+		snprintf(path, sizeof(path), "%s/twin.conf", cfg->dir);
+	rc = tc_twin_calibration_write(path, &res);
+	if (rc < 0)
+		return rc;
+	printf("calibrated %d parameter%s on the SMA13 composite rows (%d runs, %.1f s):\n",
+	       res.nparam, res.nparam == 1 ? "" : "s", res.runs, res.wall_s);
+	for (int i = 0; i < res.nparam; i++)
+		printf("  %-28s %10.4g   [%g, %g]\n", res.name[i], res.value[i], res.lo[i],
+		       res.hi[i]);
+	printf("  interval   gauge  α measured  α twin   error    R measured  R twin  R thermal\n");
+	for (int k = 0; k < 3; k++)
+		for (int g = 0; g < 2; g++) {
+			double me = res.alpha_meas[2 * k + g], mo = res.alpha_model[2 * k + g];
+
+			printf("  10→%-5g  %s   %9.1f %8.2f %+7.1f %%", cfg->mixture.ref.final_C[k],
+			       g ? "3/5" : "1/5", me, mo, 100 * (mo - me) / me);
+			if (g == 0)
+				printf("  %9.2f %8.3f %8.3f", res.R_meas[k], res.R_model[k],
+				       res.R_thermal[k]);
+			printf("\n");
+		}
+	printf("written to %s\n", path);
+	return 0;
+}
+
+static int cmd_triaxial(const struct tc_config *cfg, struct twin_args *a)
+{
+	struct tc_triaxial_result r;
+	int rc = tc_twin_triaxial(cfg, &a->o, &r, a->o.quiet ? NULL : stderr);
+
+	if (rc < 0)
+		return rc;
+	if (a->json) {
+		json_t *o = json_object(), *arr = json_array();
+		char *s;
+
+		for (int i = 0; i < r.n; i++) {
+			json_t *e = json_object();
+			json_object_set_new(e, "confining_kPa", json_real(r.confining_kPa[i]));
+			json_object_set_new(e, "peak_deviator_kPa",
+					    json_real(r.peak_deviator_kPa[i]));
+			json_object_set_new(e, "E_MPa", json_real(r.E_MPa[i]));
+			json_array_append_new(arr, e);
+		}
+		json_object_set_new(o, "tests", arr);
+		json_object_set_new(o, "E_MPa", json_real(r.E_mean_MPa));
+		json_object_set_new(o, "friction_deg", json_real(r.friction_deg));
+		json_object_set_new(o, "cohesion_kPa", json_real(r.cohesion_kPa));
+		json_object_set_new(o, "particles", json_integer(r.particles));
+		json_object_set_new(o, "wall_s", json_real(r.wall_s));
+		s = json_dumps(o, JSON_REAL_PRECISION(6));
+		printf("%s\n", s);
+		free(s);
+		json_decref(o);
+		return 0;
+	}
+	printf("triaxial test of the DEM packing (%d particles, %.1f s):\n", r.particles, r.wall_s);
+	printf("  confining (kPa)  peak deviator (kPa)  E50 (MPa)\n");
+	for (int i = 0; i < r.n; i++)
+		printf("  %15.1f %20.1f %10.1f\n", r.confining_kPa[i], r.peak_deviator_kPa[i],
+		       r.E_MPa[i]);
+	printf("  E %.0f MPa (RIG.md 280), friction angle %.1f° (37.4), cohesion %.1f kPa (69.1)\n",
+	       r.E_mean_MPa, r.friction_deg, r.cohesion_kPa);
+	return 0;
+}
+
+int tc_cmd_twin(int argc, char **argv)
+{
+	struct twin_args a;
+	struct tc_config cfg;
+	struct tc_twin *tw = NULL;
+	struct tc_twin_info info;
+	struct tc_twin_result res;
+	int rc = parse_args(argc, argv, &a);
+
+	if (rc > 0)
+		return 0;
+	if (rc < 0) {
+		fprintf(stderr, "tcrig: %s\n", tc_err_msg());
+		return 2;
+	}
+	if (a.list) {
+		list_effects();
+		return 0;
+	}
+	if (!a.o.quiet)
+		tc_log_set_level(TC_LOG_INFO);
+	rc = tc_config_load(&cfg, a.rig ? a.rig : tc_default_config());
+	if (rc < 0) {
+		fprintf(stderr, "tcrig: %s\n", tc_err_msg());
+		return 2;
+	}
+	if (a.mixture)
+		rc = tc_config_set_mixture(&cfg, a.mixture);
+	if (rc >= 0 && isfinite(a.final_C))
+		rc = tc_config_set_final(&cfg, a.final_C);
+	if (rc >= 0 && a.calibrate)
+		rc = cmd_calibrate(&cfg, &a);
+	else if (rc >= 0 && a.triaxial)
+		rc = cmd_triaxial(&cfg, &a);
+	else if (rc >= 0) {
+		rc = tc_twin_create(&tw, &cfg, &a.o);
+		if (rc >= 0) {
+			if (a.vtk) {
+				rc = run_vtk(tw, &cfg, a.vtk, &res);
+			} else {
+				double *t = NULL, *air = NULL;
+				size_t n;
+
+				rc = tc_twin_program_history(&cfg, &t, &air, &n);
+				if (rc >= 0)
+					rc = tc_twin_run(tw, t, air, n, NULL, &res);
+				free(t);
+				free(air);
+			}
+		}
+		if (rc >= 0) {
+			tc_twin_info(tw, &info);
+			if (a.json)
+				print_json(&cfg, &info, &res);
+			else
+				print_human(&cfg, &info, &res);
+		}
+		tc_twin_destroy(tw);
+	}
+	tc_config_free(&cfg);
+	if (rc < 0) {
+		fprintf(stderr, "tcrig: %s\n", tc_err_msg());
+		return 2;
+	}
+	return 0;
+}

@@ -1,0 +1,157 @@
+/*
+ * twin.h - the digital twin of the thermal contraction test: a coupled finite-difference /
+ * discrete-element model of the free, composite and reference beams that predicts every strain
+ * gauge and temperature sensor of the rig from the chamber's air temperature. This is twin/'s
+ * public header.
+ *
+ *  - Heat: 3-D finite differences through the beams and the gravel layer (Douglas ADI), faces
+ *    at the air, the lubricated base and the mould faces as config/twin.conf says.
+ *  - Asphalt: 3-D continuum of box zones (about 5 mm, incompatible-mode hexahedra: exact in
+ *    bending), linear elastic, eigenstrain from the local temperature, quasi-static.
+ *  - Gravel: DEM spheres with the gradation (size cut configurable), linear contacts with
+ *    friction, a compacted packing made once and cached on disk; or a continuum (`linear`,
+ *    `mc` Mohr–Coulomb with tension cut-off) on the same mesh and interface.
+ *  - Interlayer: a coarse-grained parallel-bond layer between the gravel and the beam's bottom
+ *    face, which is the coupling wall: its contact forces go to the face's grid points.
+ *  - Effects (twin_effects.h): alpha_T and whatever twin/effects/ holds.
+ *
+ * Use:
+ *   struct tc_twin_opts o; tc_twin_opts_init(&o);
+ *   tc_twin_create(&tw, rig_cfg, &o);            // builds (the DEM packing from the cache)
+ *   for each air reading: tc_twin_advance(tw, t, air_C); tc_twin_values(tw, v);
+ *   or a whole history: tc_twin_run(tw, t[], air[], n, out, &res);   (resets first)
+ *   tc_twin_set_effect(tw, "alpha_T", 1, p); tc_twin_run(...);          (re-run with new p)
+ *
+ * Values are in the rig's channel order (cfg->ch): strain in µε from the start of the test
+ * (contraction negative), temperatures in °C; NaN for a channel the twin does not model.
+ * A twin is used by one thread at a time; it runs its specimens on its own worker threads.
+ */
+#ifndef TC_TWIN_H
+#define TC_TWIN_H
+
+#include "../config/config.h"
+#include "twin_effects.h"
+
+enum tc_gravel_model { TC_GRAVEL_DEM, TC_GRAVEL_LINEAR, TC_GRAVEL_MC, TC_GRAVEL_NONE };
+
+struct tc_twin_opts {
+	const char *config;  /* twin.conf (NULL: twin.conf in the rig's folder) */
+	const char *gravel;  /* "dem" | "linear" | "mc" (NULL: the config's) */
+	const char *effects; /* "a,b" enables exactly these ("" none; NULL: the config's) */
+	double zone_mm;	     /* NaN: the config's */
+	double size_cut_mm;  /* NaN: the config's */
+	const char *cache_dir; /* NULL: $TCRIG_CACHE, else $XDG_CACHE_HOME/tcrig, ~/.cache/tcrig */
+	int threads;	     /* worker threads (0: the config's) */
+	int quiet;	     /* no progress messages on stderr */
+};
+
+void tc_twin_opts_init(struct tc_twin_opts *o);
+
+struct tc_twin;
+
+int tc_twin_create(struct tc_twin **tw, const struct tc_config *rig, const struct tc_twin_opts *o);
+void tc_twin_destroy(struct tc_twin *tw);
+
+/* Back to the start: every specimen at the program's initial temperature, at rest, t = 0. */
+int tc_twin_reset(struct tc_twin *tw);
+/* Advances to session time t (>= the last); the air was air_C since the last call. */
+int tc_twin_advance(struct tc_twin *tw, double t, double air_C);
+/* The predicted value of every channel at the last advance (see above). Between the twin's
+ * own steps (twin.step_s, twin.max_dT_C) the values are extrapolated linearly from its last
+ * two steps. */
+void tc_twin_values(const struct tc_twin *tw, double *v);
+double tc_twin_time(const struct tc_twin *tw);
+
+/* ---- a whole history ---------------------------------------------------------------------- */
+
+struct tc_twin_result {
+	int nstrain;
+	int strain_idx[TC_MAX_CH];  /* channel index of each strain channel */
+	double alpha[TC_MAX_CH];    /* per strain channel, 10⁻⁶/°C, as RIG.md defines it */
+	double alpha_free, alpha_comp, R;
+	double wall_s;		    /* wall time of the run */
+	int steps;		    /* mechanical steps taken */
+	long iterations;	    /* solver iterations over the run */
+};
+
+/* Resets, then runs along the air history (t[i], air[i]) (t increasing, t[0] = 0). If out is
+ * not NULL it receives n rows of nch values (the channels at each t[i]). α is computed from the
+ * run as the rig computes it: ε_0, T_0 means over the last alpha_baseline_s of the initial
+ * hold, ε_t, T_t means over the last alpha_baseline_s of the history. */
+int tc_twin_run(struct tc_twin *tw, const double *t, const double *air, size_t n, double *out,
+		struct tc_twin_result *res);
+/* The rig's program as an air history at 1 s (the setpoint), n = duration + 1. */
+int tc_twin_program_history(const struct tc_config *rig, double **t, double **air, size_t *n);
+
+/* ---- effects ------------------------------------------------------------------------------ */
+
+/* Enables or disables an effect; p (the effect's nparam values, NULL: keep the current) sets
+ * its parameters, checked against their bounds. The next step uses them; a parameter that
+ * shapes the model (the boundary conditions) takes effect at the next reset. */
+int tc_twin_set_effect(struct tc_twin *tw, const char *name, int enabled, const double *p);
+/* Current state of an effect: returns 1 enabled, 0 disabled, negative if unknown. */
+int tc_twin_get_effect(const struct tc_twin *tw, const char *name, double *p);
+
+/* ---- what it is ---------------------------------------------------------------------------- */
+
+struct tc_twin_info {
+	enum tc_gravel_model gravel;
+	const char *gravel_name;
+	int particles;		/* DEM gravel particles (0 for a continuum) */
+	double size_cut_mm;	/* DEM: the lower size cut */
+	double porosity;	/* DEM: of the packing */
+	int zones;		/* asphalt zones of the composite beam */
+	double zone_mm;
+	int bonds;		/* interlayer bonds */
+	char effects[256];	/* enabled effects, "alpha_T,film" */
+	char packing[TC_PATH_LEN]; /* DEM: the cache file used */
+};
+
+void tc_twin_info(const struct tc_twin *tw, struct tc_twin_info *info);
+const char *tc_gravel_name(enum tc_gravel_model g);
+int tc_gravel_parse(const char *s, enum tc_gravel_model *g);
+
+/* ---- outputs for ParaView ------------------------------------------------------------------- */
+
+/* Writes the current state to DIR/PREFIX_NNNN.vtu (zones with displacement and strain) and,
+ * for DEM gravel, DIR/PREFIX_particles_NNNN.vtp (particles with displacement vectors and
+ * contact forces); frame numbers count from 0. */
+int tc_twin_write_vtk(struct tc_twin *tw, const char *dir, int frame);
+/* Writes DIR/twin.pvd listing the frames written, with their session times. */
+int tc_twin_write_pvd(const char *dir, const double *t, int nframes, int with_particles);
+
+/* ---- calibration and checks (twin_calib.c, twin_triaxial.c) --------------------------------- */
+
+struct tc_calib_result {
+	int nparam;
+	char name[3][48];
+	double value[3], lo[3], hi[3];
+	double alpha_meas[6], alpha_model[6]; /* composite 1/5 and 3/5 at the three intervals */
+	double R_meas[3], R_model[3];
+	double R_thermal[3]; /* the part of R the gravel's thermal lag alone makes */
+	int runs;
+	double wall_s;
+};
+
+/* Fits the calibration parameters (twin.conf twin.calibration.params) to the SMA13 composite
+ * rows of the rig's mixture reference, running the three programs. */
+int tc_twin_calibrate(const struct tc_config *rig, const struct tc_twin_opts *o,
+		      struct tc_calib_result *res, FILE *log);
+/* Writes the calibrated values into twin.conf's calibrated block. */
+int tc_twin_calibration_write(const char *twin_conf, const struct tc_calib_result *res);
+
+struct tc_triaxial_result {
+	int n;
+	double confining_kPa[3];
+	double peak_deviator_kPa[3];
+	double E_MPa[3];	/* secant modulus at 50 % of the peak (E50) */
+	double E_mean_MPa;
+	double friction_deg, cohesion_kPa; /* Mohr–Coulomb envelope through the peaks */
+	int particles;
+	double wall_s;
+};
+
+int tc_twin_triaxial(const struct tc_config *rig, const struct tc_twin_opts *o,
+		     struct tc_triaxial_result *res, FILE *log);
+
+#endif

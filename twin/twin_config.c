@@ -1,0 +1,587 @@
+/*
+ * twin_config.c - config/twin.conf: the twin's resolution, thermal boundary conditions, gravel
+ * model, interlayer, effects and calibrated parameters, validated with file:line messages as
+ * the rig's own configuration is; plus the effect parameters a mixture carries in its
+ * material.twin group.
+ */
+#include "twin_internal.h"
+
+#include <stdlib.h>
+#include <string.h>
+
+#define TRY(x)                                                                                     \
+	do {                                                                                       \
+		int rc_ = (x);                                                                     \
+		if (rc_ < 0)                                                                       \
+			return rc_;                                                                \
+	} while (0)
+
+static const char *const gravel_names[] = {"dem", "linear", "mc", NULL};
+
+const char *tc_gravel_name(enum tc_gravel_model g)
+{
+	return g <= TC_GRAVEL_MC ? gravel_names[g] : "none";
+}
+
+int tc_gravel_parse(const char *s, enum tc_gravel_model *g)
+{
+	for (int i = 0; gravel_names[i]; i++)
+		if (strcmp(s, gravel_names[i]) == 0) {
+			*g = (enum tc_gravel_model)i;
+			return 0;
+		}
+	return tc_err(-EINVAL, "--gravel %s: expected dem, linear or mc", s);
+}
+
+void tc_twin_opts_init(struct tc_twin_opts *o)
+{
+	memset(o, 0, sizeof(*o));
+	o->zone_mm = NAN;
+	o->size_cut_mm = NAN;
+}
+
+static const config_setting_t *group(const struct tc_cfg_ctx *cx, const config_setting_t *parent,
+				     const char *key, int *rc)
+{
+	const config_setting_t *g = config_setting_get_member(parent, key);
+	char where[512];
+
+	*rc = 0;
+	if (g && !config_setting_is_group(g))
+		*rc = tc_err(-EINVAL, "%s: expected a group { ... }",
+			     tc_cfg_where(cx, g, where, sizeof(where)));
+	return g;
+}
+
+/* "air" or a number >= 0 (W/(m²·K)). */
+static int parse_h(const struct tc_cfg_ctx *cx, const config_setting_t *g, const char *key,
+		   double def, double *out)
+{
+	const config_setting_t *s = config_setting_get_member(g, key);
+	char where[512];
+
+	if (s && config_setting_type(s) == CONFIG_TYPE_STRING) {
+		if (strcmp(config_setting_get_string(s), "air") == 0) {
+			*out = INFINITY;
+			return 0;
+		}
+		return tc_err(-EINVAL, "%s: expected \"air\" or a number >= 0 W/(m²·K), got \"%s\"",
+			      tc_cfg_where(cx, s, where, sizeof(where)),
+			      config_setting_get_string(s));
+	}
+	return tc_cfg_number(cx, g, key, 0, def, 0, 1e7, "W/(m²·K) (or \"air\")", out);
+}
+
+static int parse_vec3(const struct tc_cfg_ctx *cx, const config_setting_t *g, const char *key,
+		      const double *def, double *out)
+{
+	if (!config_setting_get_member(g, key)) {
+		for (int i = 0; i < 3; i++)
+			out[i] = def[i] / 1000;
+		return 0;
+	}
+	TRY(tc_cfg_number_list(cx, g, key, 1, 3, 1, 5000, out));
+	for (int i = 0; i < 3; i++)
+		out[i] /= 1000;
+	return 0;
+}
+
+static int parse_thermal(const struct tc_cfg_ctx *cx, const config_setting_t *g, struct tw_cfg *c)
+{
+	static const char *const known[] = {"exposed", "base", "mould_h_W_m2K", NULL};
+
+	c->bc.h_W_m2K[TC_FACE_EXPOSED] = INFINITY;
+	c->bc.h_W_m2K[TC_FACE_BASE] = INFINITY;
+	c->bc.h_W_m2K[TC_FACE_MOULD] = 50.0;
+	if (!g)
+		return 0;
+	TRY(tc_cfg_only(cx, g, known));
+	TRY(parse_h(cx, g, "exposed", INFINITY, &c->bc.h_W_m2K[TC_FACE_EXPOSED]));
+	TRY(parse_h(cx, g, "base", INFINITY, &c->bc.h_W_m2K[TC_FACE_BASE]));
+	TRY(parse_h(cx, g, "mould_h_W_m2K", 50.0, &c->bc.h_W_m2K[TC_FACE_MOULD]));
+	return 0;
+}
+
+static int parse_dem(const struct tc_cfg_ctx *cx, const config_setting_t *g, struct tw_cfg *c)
+{
+	static const char *const known[] = {"size_cut_mm", "sieve_mm", "passing_pct",
+					    "density_kg_m3", "kn_ks", "friction", "damping",
+					    "compaction_kPa", "seed", "contact_modulus_MPa", NULL};
+	static const double sieve[] = {26.5, 19.0, 13.2, 9.5, 4.75, 2.36, 1.18, 0.6, 0.075};
+	static const double pass[] = {100, 86, 73, 62, 45, 31, 22, 15, 5};
+	config_setting_t empty;
+	double v;
+	char where[512];
+
+	if (!g) {
+		memset(&empty, 0, sizeof(empty));
+		empty.type = CONFIG_TYPE_GROUP;
+		g = &empty;
+	} else {
+		TRY(tc_cfg_only(cx, g, known));
+	}
+	TRY(tc_cfg_number(cx, g, "size_cut_mm", 0, 4.75, 0.5, 26.5, "mm", &v));
+	c->size_cut = v / 1000;
+	c->nsieve = (int)TC_ARRAY_SIZE(sieve);
+	for (int i = 0; i < c->nsieve; i++) {
+		c->sieve[i] = sieve[i] / 1000;
+		c->passing[i] = pass[i] / 100;
+	}
+	if (config_setting_get_member(g, "sieve_mm")) {
+		const config_setting_t *s = config_setting_get_member(g, "sieve_mm");
+		int n = config_setting_length(s);
+		double sv[TW_MAX_SIEVES], pv[TW_MAX_SIEVES];
+
+		if (n < 2 || n > TW_MAX_SIEVES)
+			return tc_err(-EINVAL, "%s: expected 2 to %d sieves",
+				      tc_cfg_where(cx, s, where, sizeof(where)), TW_MAX_SIEVES);
+		TRY(tc_cfg_number_list(cx, g, "sieve_mm", 1, n, 0.001, 1000, sv));
+		TRY(tc_cfg_number_list(cx, g, "passing_pct", 1, n, 0, 100, pv));
+		for (int i = 1; i < n; i++)
+			if (!(sv[i] < sv[i - 1]) || pv[i] > pv[i - 1])
+				return tc_err(-EINVAL,
+					      "%s: sieves must fall and the passing with them",
+					      tc_cfg_where(cx, s, where, sizeof(where)));
+		if (pv[0] != 100)
+			return tc_err(-EINVAL, "%s: the largest sieve must pass 100 %%",
+				      tc_cfg_where(cx, s, where, sizeof(where)));
+		c->nsieve = n;
+		for (int i = 0; i < n; i++) {
+			c->sieve[i] = sv[i] / 1000;
+			c->passing[i] = pv[i] / 100;
+		}
+	}
+	c->dmax = c->sieve[0];
+	TRY(tc_cfg_number(cx, g, "density_kg_m3", 0, 2600, 500, 10000, "kg/m³", &c->dem_density));
+	TRY(tc_cfg_number(cx, g, "kn_ks", 0, 1.4, 0.1, 10, "", &c->kn_ks));
+	TRY(tc_cfg_number(cx, g, "friction", 0, 0.45, 0, 5, "", &c->friction));
+	TRY(tc_cfg_number(cx, g, "damping", 0, 0.7, 0, 0.99, "", &c->damping));
+	TRY(tc_cfg_number(cx, g, "compaction_kPa", 0, 100, 0, 1e5, "kPa", &v));
+	c->compaction = v * 1e3;
+	TRY(tc_cfg_number(cx, g, "seed", 0, 1, 0, 4294967295.0, "", &v));
+	c->seed = (uint64_t)v;
+	TRY(tc_cfg_number(cx, g, "contact_modulus_MPa", 0, 300, 0.1, 1e6, "MPa", &v));
+	c->contact_modulus = v * 1e6;
+	return 0;
+}
+
+static int parse_interlayer(const struct tc_cfg_ctx *cx, const config_setting_t *g,
+			    struct tw_cfg *c)
+{
+	static const char *const known[] = {"modulus_MPa", "pb_modulus_MPa", "pb_kn_ks",
+					    "pb_tensile_MPa", "pb_shear_MPa", "friction",
+					    "density_kg_m3", "porosity", "thickness_mm", "coverage",
+					    NULL};
+	config_setting_t empty;
+	double v;
+
+	if (!g) {
+		memset(&empty, 0, sizeof(empty));
+		empty.type = CONFIG_TYPE_GROUP;
+		g = &empty;
+	} else {
+		TRY(tc_cfg_only(cx, g, known));
+	}
+	TRY(tc_cfg_number(cx, g, "modulus_MPa", 0, 100, 0.01, 1e6, "MPa", &v));
+	c->il_modulus = v * 1e6;
+	TRY(tc_cfg_number(cx, g, "pb_modulus_MPa", 0, 450, 0.01, 1e6, "MPa", &v));
+	c->pb_modulus = v * 1e6;
+	TRY(tc_cfg_number(cx, g, "pb_kn_ks", 0, 1.0, 0.1, 10, "", &c->pb_kn_ks));
+	TRY(tc_cfg_number(cx, g, "pb_tensile_MPa", 0, 100, 0, 1e6, "MPa", &v));
+	c->pb_sn = v * 1e6;
+	TRY(tc_cfg_number(cx, g, "pb_shear_MPa", 0, 100, 0, 1e6, "MPa", &v));
+	c->pb_ss = v * 1e6;
+	TRY(tc_cfg_number(cx, g, "friction", 0, 0.35, 0, 5, "", &c->il_friction));
+	TRY(tc_cfg_number(cx, g, "density_kg_m3", 0, 2200, 100, 10000, "kg/m³", &v));
+	TRY(tc_cfg_number(cx, g, "porosity", 0, 0.01, 0, 0.9, "", &v));
+	TRY(tc_cfg_number(cx, g, "thickness_mm", 0, 1.0, 0.01, 20, "mm", &v));
+	c->il_thickness = v / 1000;
+	TRY(tc_cfg_number(cx, g, "coverage", 0, 1.0, 0.01, 1, "", &c->il_coverage));
+	return 0;
+}
+
+/* Calibration parameters by name: config name, address, SI factor, bounds (config units). */
+int tw_cfg_param(struct tw_cfg *c, const char *name, double **addr, double *scale, double *lo,
+		 double *hi)
+{
+	struct entry {
+		const char *name;
+		double *p;
+		double scale, lo, hi;
+	} tab[] = {
+		{"dem.contact_modulus_MPa", &c->contact_modulus, 1e6, 1, 1e5},
+		{"interlayer.thickness_mm", &c->il_thickness, 1e-3, 0.05, 10},
+		{"interlayer.pb_modulus_MPa", &c->pb_modulus, 1e6, 1, 1e5},
+		{"interlayer.coverage", &c->il_coverage, 1, 0.02, 1},
+		{"mould.wall_friction", &c->wall_friction, 1, 0, 2},
+		{"dem.friction", &c->friction, 1, 0.01, 2},
+	};
+
+	for (size_t i = 0; i < TC_ARRAY_SIZE(tab); i++)
+		if (strcmp(tab[i].name, name) == 0) {
+			*addr = tab[i].p;
+			*scale = tab[i].scale;
+			*lo = tab[i].lo;
+			*hi = tab[i].hi;
+			return 0;
+		}
+	return tc_err(-EINVAL, "no calibration parameter \"%s\" (known: dem.contact_modulus_MPa, "
+			       "interlayer.thickness_mm, interlayer.pb_modulus_MPa, "
+			       "interlayer.coverage, mould.wall_friction, dem.friction)",
+		      name);
+}
+
+static int parse_calibration(const struct tc_cfg_ctx *cx, const config_setting_t *tw,
+			     struct tw_cfg *c)
+{
+	static const char *const known[] = {"params", NULL};
+	int rc;
+	const config_setting_t *g = group(cx, tw, "calibration", &rc), *cal;
+	char where[512];
+
+	TRY(rc);
+	c->ncal = 0;
+	if (g) {
+		const config_setting_t *l;
+
+		TRY(tc_cfg_only(cx, g, known));
+		l = config_setting_get_member(g, "params");
+		if (l) {
+			int n = config_setting_length(l);
+
+			if (!config_setting_is_array(l) || n > 3)
+				return tc_err(-EINVAL, "%s: expected at most three parameter names",
+					      tc_cfg_where(cx, l, where, sizeof(where)));
+			for (int i = 0; i < n; i++) {
+				const char *s = config_setting_get_string_elem(l, i);
+				double *a, sc, lo, hi;
+
+				if (!s || tw_cfg_param(c, s, &a, &sc, &lo, &hi) < 0)
+					return tc_err_prefix(-EINVAL, "%s",
+							     tc_cfg_where(cx, l, where,
+									  sizeof(where)));
+				tc_strlcpy(c->cal[c->ncal++], s, sizeof(c->cal[0]));
+			}
+		}
+	}
+	/* calibrated values: names with the dot as an underscore */
+	cal = group(cx, tw, "calibrated", &rc);
+	TRY(rc);
+	if (!cal)
+		return 0;
+	for (int i = 0; i < config_setting_length(cal); i++) {
+		const config_setting_t *s = config_setting_get_elem(cal, (unsigned)i);
+		const char *nm = config_setting_name(s);
+		char name[64];
+		double *a, sc, lo, hi, v;
+		char *dot;
+
+		tc_strlcpy(name, nm, sizeof(name));
+		dot = strchr(name, '_');
+		if (dot)
+			*dot = '.';
+		if (tw_cfg_param(c, name, &a, &sc, &lo, &hi) < 0)
+			return tc_err_prefix(-EINVAL, "%s",
+					     tc_cfg_where(cx, s, where, sizeof(where)));
+		TRY(tc_cfg_number(cx, cal, nm, 1, 0, lo, hi, "", &v));
+		*a = v * sc;
+	}
+	return 0;
+}
+
+/* Effect parameters from a group { name = value; ... } (twin.effects.NAME or
+ * material.twin.NAME). */
+static int parse_effect_params(const struct tc_cfg_ctx *cx, const config_setting_t *g, int e,
+			       struct tw_cfg *c)
+{
+	const struct tc_effect_ops *ops = tc_effect_at(e);
+	const char *known[TC_EFFECT_MAX_PARAMS + 1];
+
+	for (int i = 0; i < ops->nparam; i++)
+		known[i] = ops->param[i].name;
+	known[ops->nparam] = NULL;
+	TRY(tc_cfg_only(cx, g, known));
+	for (int i = 0; i < ops->nparam; i++) {
+		const struct tc_effect_param *p = &ops->param[i];
+
+		TRY(tc_cfg_number(cx, g, p->name, 0, c->p[e][i], p->lo, p->hi, p->unit,
+				  &c->p[e][i]));
+	}
+	return 0;
+}
+
+static int set_enabled_list(struct tw_cfg *c, const char *list, const char *what)
+{
+	char buf[512], *save = NULL;
+
+	for (int e = 0; e < TC_EFFECT_MAX; e++)
+		c->enabled[e] = 0;
+	if (tc_strlcpy(buf, list, sizeof(buf)) < 0)
+		return tc_err(-EINVAL, "%s: too long", what);
+	for (char *tok = strtok_r(buf, ", ", &save); tok; tok = strtok_r(NULL, ", ", &save)) {
+		int e = tc_effect_index(tok);
+
+		if (e < 0) {
+			tc_effect_find(tok);
+			return tc_err_prefix(-EINVAL, "%s", what);
+		}
+		c->enabled[e] = 1;
+	}
+	return 0;
+}
+
+static int parse_effects(const struct tc_cfg_ctx *cx, const config_setting_t *tw,
+			 struct tw_cfg *c)
+{
+	int rc, ne = tc_effect_count();
+	const config_setting_t *g = group(cx, tw, "effects", &rc);
+	char where[512];
+
+	TRY(rc);
+	for (int e = 0; e < ne; e++) {
+		const struct tc_effect_ops *ops = tc_effect_at(e);
+
+		for (int i = 0; i < ops->nparam; i++)
+			c->p[e][i] = ops->param[i].def;
+	}
+	if (!g)
+		return 0;
+	for (int i = 0; i < config_setting_length(g); i++) {
+		const config_setting_t *s = config_setting_get_elem(g, (unsigned)i);
+		const char *nm = config_setting_name(s);
+		int e;
+
+		if (strcmp(nm, "enabled") == 0) {
+			if (!config_setting_is_array(s) && !config_setting_is_list(s))
+				return tc_err(-EINVAL, "%s: expected a list of effect names",
+					      tc_cfg_where(cx, s, where, sizeof(where)));
+			for (int k = 0; k < config_setting_length(s); k++) {
+				const char *en = config_setting_get_string_elem(s, k);
+
+				e = en ? tc_effect_index(en) : -1;
+				if (e < 0) {
+					if (en)
+						tc_effect_find(en);
+					return tc_err_prefix(-EINVAL, "%s",
+							     tc_cfg_where(cx, s, where,
+									  sizeof(where)));
+				}
+				c->enabled[e] = 1;
+			}
+			continue;
+		}
+		e = tc_effect_index(nm);
+		if (e < 0) {
+			tc_effect_find(nm);
+			return tc_err_prefix(-EINVAL, "%s", tc_cfg_where(cx, s, where, sizeof(where)));
+		}
+		if (!config_setting_is_group(s))
+			return tc_err(-EINVAL, "%s: expected a group of %s's parameters",
+				      tc_cfg_where(cx, s, where, sizeof(where)), nm);
+		TRY(parse_effect_params(cx, s, e, c));
+	}
+	return 0;
+}
+
+/* material.twin = { alpha_ue_C = ...; alpha_T = { ... }; }: the mixture's own values. */
+static int parse_material_twin(const struct tc_config *rig, struct tw_cfg *c)
+{
+	const config_setting_t *g = config_lookup(rig->tree, "rig.mixture.twin");
+	struct tc_cfg_ctx cx = {.label = rig->path};
+	char where[512];
+
+	if (!g)
+		return 0;
+	if (!config_setting_is_group(g))
+		return tc_err(-EINVAL, "%s: expected a group { alpha_T = { ... }; }",
+			      tc_cfg_where(&cx, g, where, sizeof(where)));
+	for (int i = 0; i < config_setting_length(g); i++) {
+		const config_setting_t *s = config_setting_get_elem(g, (unsigned)i);
+		const char *nm = config_setting_name(s);
+		int e;
+
+		if (strcmp(nm, "alpha_ue_C") == 0) {
+			TRY(tc_cfg_number(&cx, g, nm, 1, 0, 0, 1000, "10⁻⁶/°C", &c->alpha0));
+			continue;
+		}
+		e = tc_effect_index(nm);
+		if (e < 0 || !config_setting_is_group(s))
+			return tc_err(-EINVAL, "%s: expected alpha_ue_C or an effect's group "
+					       "(alpha_T = { ... })",
+				      tc_cfg_where(&cx, s, where, sizeof(where)));
+		TRY(parse_effect_params(&cx, s, e, c));
+	}
+	return 0;
+}
+
+static int default_cache_dir(char *out, size_t n)
+{
+	const char *e = getenv("TCRIG_CACHE"), *x = getenv("XDG_CACHE_HOME"), *h = getenv("HOME");
+
+	if (e && e[0])
+		return tc_strlcpy(out, e, n);
+	if (x && x[0])
+		return snprintf(out, n, "%s/tcrig", x) < (int)n ? 0 : -ENAMETOOLONG;
+	if (h && h[0])
+		return snprintf(out, n, "%s/.cache/tcrig", h) < (int)n ? 0 : -ENAMETOOLONG;
+	return tc_strlcpy(out, "/tmp/tcrig-cache", n);
+}
+
+static double mean_free_rows(const struct tc_material_cfg *m)
+{
+	double s = 0;
+	int n = 0;
+
+	for (int i = 0; i < TC_N_INTERVALS; i++) {
+		if (isfinite(m->ref.free_1_5[i]))
+			s += m->ref.free_1_5[i], n++;
+		if (isfinite(m->ref.free_3_5[i]))
+			s += m->ref.free_3_5[i], n++;
+	}
+	return n ? s / n : 30.0;
+}
+
+int tw_cfg_load(struct tw_cfg *c, const struct tc_config *rig, const struct tc_twin_opts *o)
+{
+	static const char *const known[] = {
+		"beam_mm",	"gravel_mm",	"reference_mm", "gauge_length_mm",
+		"reference_gauge_length_mm", "zone_mm", "thermal_dt_s", "step_s",
+		"max_dT_C",	"tolerance",	"max_iterations", "threads",
+		"thermal",	"gravel_model", "mould",	"dem",
+		"interlayer",	"effects",	"calibration",	"calibrated",
+		NULL};
+	static const double beam[] = {260, 100, 50}, ref[] = {200, 20, 20};
+	struct tc_cfg_ctx cx;
+	config_t t;
+	const config_setting_t *tw, *g;
+	double v;
+	int gm, rc;
+
+	memset(c, 0, sizeof(*c));
+	if (o && o->config)
+		rc = tc_strlcpy(c->path, o->config, sizeof(c->path));
+	else
+		rc = snprintf(c->path, sizeof(c->path), "%s/twin.conf", rig->dir) <
+				     (int)sizeof(c->path)
+			     ? 0
+			     : -ENAMETOOLONG;
+	if (rc < 0)
+		return tc_err(-ENAMETOOLONG, "twin config path too long");
+	cx.label = c->path;
+	config_init(&t);
+	if (config_read_file(&t, c->path) != CONFIG_TRUE) {
+		if (config_error_type(&t) == CONFIG_ERR_FILE_IO)
+			rc = tc_err(-EINVAL, "%s: cannot read the twin's configuration", c->path);
+		else
+			rc = tc_err(-EINVAL, "%s:%d: syntax error: %s", c->path,
+				    config_error_line(&t), config_error_text(&t));
+		config_destroy(&t);
+		return rc;
+	}
+	tw = config_lookup(&t, "twin");
+	rc = 0;
+	if (!tw || !config_setting_is_group(tw)) {
+		rc = tc_err(-EINVAL, "%s: missing the group \"twin = { ... };\"", c->path);
+		goto out;
+	}
+#define CHK(x)                                                                                     \
+	do {                                                                                       \
+		rc = (x);                                                                          \
+		if (rc < 0)                                                                        \
+			goto out;                                                                  \
+	} while (0)
+	CHK(tc_cfg_only(&cx, tw, known));
+	CHK(parse_vec3(&cx, tw, "beam_mm", beam, c->beam));
+	CHK(tc_cfg_number(&cx, tw, "gravel_mm", 0, 50, 1, 5000, "mm", &v));
+	c->gravel_h = v / 1000;
+	CHK(parse_vec3(&cx, tw, "reference_mm", ref, c->ref));
+	CHK(tc_cfg_number(&cx, tw, "gauge_length_mm", 0, 80, 1, 1000, "mm", &v));
+	c->gauge_len = v / 1000;
+	CHK(tc_cfg_number(&cx, tw, "reference_gauge_length_mm", 0, 50, 1, 1000, "mm", &v));
+	c->ref_gauge_len = v / 1000;
+	CHK(tc_cfg_number(&cx, tw, "zone_mm", 0, 5, 0.5, 50, "mm", &v));
+	c->zone = v / 1000;
+	CHK(tc_cfg_number(&cx, tw, "thermal_dt_s", 0, 30, 0.1, 3600, "s", &c->thermal_dt));
+	CHK(tc_cfg_number(&cx, tw, "step_s", 0, 60, 1, 36000, "s", &c->step_s));
+	CHK(tc_cfg_number(&cx, tw, "max_dT_C", 0, 0.25, 0.001, 50, "°C", &c->max_dT));
+	CHK(tc_cfg_number(&cx, tw, "tolerance", 0, 1e-5, 1e-12, 0.1, "", &c->tol));
+	CHK(tc_cfg_number(&cx, tw, "max_iterations", 0, 400, 1, 1e6, "", &v));
+	c->max_iter = (int)v;
+	CHK(tc_cfg_number(&cx, tw, "threads", 0, 2, 1, 2, "", &v));
+	c->threads = (int)v;
+	g = group(&cx, tw, "thermal", &rc);
+	CHK(rc);
+	CHK(parse_thermal(&cx, g, c));
+	CHK(tc_cfg_choice(&cx, tw, "gravel_model", 0, "dem", gravel_names, &gm));
+	c->gravel = (enum tc_gravel_model)gm;
+	g = group(&cx, tw, "mould", &rc);
+	CHK(rc);
+	c->wall_friction = 0.45;
+	if (g) {
+		static const char *const mk[] = {"wall_friction", NULL};
+		CHK(tc_cfg_only(&cx, g, mk));
+		CHK(tc_cfg_number(&cx, g, "wall_friction", 0, 0.45, 0, 5, "", &c->wall_friction));
+	}
+	g = group(&cx, tw, "dem", &rc);
+	CHK(rc);
+	CHK(parse_dem(&cx, g, c));
+	g = group(&cx, tw, "interlayer", &rc);
+	CHK(rc);
+	CHK(parse_interlayer(&cx, g, c));
+	CHK(parse_effects(&cx, tw, c));
+	CHK(parse_calibration(&cx, tw, c));
+#undef CHK
+out:
+	config_destroy(&t);
+	if (rc < 0)
+		return rc;
+
+	/* continuum gravel: the rig's gravel material */
+	c->g_E = rig->gravel.E_MPa * 1e6;
+	c->g_nu = rig->gravel.nu;
+	c->g_phi = rig->gravel.friction_deg * M_PI / 180;
+	c->g_c = rig->gravel.cohesion_kPa * 1e3;
+	c->g_t = rig->gravel.tension_cutoff_kPa * 1e3;
+	c->alpha0 = mean_free_rows(&rig->mixture);
+	TRY(parse_material_twin(rig, c));
+
+	/* command-line overrides */
+	if (o) {
+		if (o->gravel)
+			TRY(tc_gravel_parse(o->gravel, &c->gravel));
+		if (o->effects)
+			TRY(set_enabled_list(c, o->effects, "--effects"));
+		if (isfinite(o->zone_mm)) {
+			if (!(o->zone_mm >= 0.5 && o->zone_mm <= 50))
+				return tc_err(-EINVAL, "zone size %g mm: expected 0.5 to 50 mm",
+					      o->zone_mm);
+			c->zone = o->zone_mm / 1000;
+		}
+		if (isfinite(o->size_cut_mm)) {
+			if (!(o->size_cut_mm >= 0.5 && o->size_cut_mm <= c->dmax * 1000))
+				return tc_err(-EINVAL, "size cut %g mm: expected 0.5 to %g mm",
+					      o->size_cut_mm, c->dmax * 1000);
+			c->size_cut = o->size_cut_mm / 1000;
+		}
+		if (o->threads > 0)
+			c->threads = o->threads > 2 ? 2 : o->threads;
+		c->quiet = o->quiet;
+	}
+	if (o && o->cache_dir)
+		TRY(tc_strlcpy(c->cache_dir, o->cache_dir, sizeof(c->cache_dir)));
+	else
+		TRY(default_cache_dir(c->cache_dir, sizeof(c->cache_dir)));
+	return 0;
+}
+
+int tw_cfg_effects_text(const struct tw_cfg *c, char *buf, size_t n)
+{
+	size_t len = 0;
+
+	buf[0] = '\0';
+	for (int e = 0; e < tc_effect_count(); e++)
+		if (c->enabled[e])
+			len += (size_t)snprintf(buf + len, n > len ? n - len : 0, "%s%s",
+						len ? "," : "", tc_effect_at(e)->name);
+	return 0;
+}

@@ -1,0 +1,22 @@
+/*
+ * twin_dem_couple.h - the composite specimen with DEM gravel: the asphalt beam's continuum
+ * coupled through its bottom face (the coupling wall) and the coarse-grained tack-coat bonds to
+ * the gravel packing in its mould, solved quasi-statically (twin_dem_couple.c).
+ */
+#ifndef TC_TWIN_DEM_COUPLE_H
+#define TC_TWIN_DEM_COUPLE_H
+
+#include "twin_internal.h"
+
+struct tw_demc;
+
+int tw_demc_create(struct tw_demc **d, struct tw_specimen *sp);
+void tw_demc_destroy(struct tw_demc *d);
+void tw_demc_reset(struct tw_demc *d);
+/* Equilibrium for the beam's current eigenstrains (in its fd's eps); returns iterations. */
+int tw_demc_solve(struct tw_demc *d, double t, double dt);
+struct tw_fd *tw_demc_fd(struct tw_demc *d);
+void tw_demc_info(const struct tw_demc *d, struct tc_twin_info *info);
+int tw_demc_vtk(const struct tw_demc *d, const char *path);
+
+#endif

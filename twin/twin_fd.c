@@ -1,0 +1,545 @@
+/*
+ * twin_fd.c - the finite-difference continuum: box zones of the asphalt beam (and of a
+ * continuum gravel layer under it), assembled once into a sparse stiffness matrix and factored
+ * once (CHOLMOD); quasi-static equilibrium for the zones' eigenstrains (thermal, inelastic,
+ * plastic) by direct solves, with
+ *  - the free and reference beams on a lubricated base: a frictionless support that holds the
+ *    beam up under its weight but not down (an active set of bottom grid points),
+ *  - the `mc` gravel: Mohr–Coulomb plasticity with a tension cut-off at the zone centres, by
+ *    the initial-strain method (the elastic factor, plastic strain as eigenstrain, iterated to
+ *    an unbalanced-force ratio),
+ *  - the tack coat of the continuum composite: bonded springs between the beam's bottom grid
+ *    points and the gravel's top ones, the coarse-grained interlayer's stiffness per area,
+ *  - external forces on grid points: the DEM's coupling wall.
+ * A quarter of the specimen is modelled where it is symmetric (all but the DEM composite).
+ */
+#include "twin_internal.h"
+
+#include <stdlib.h>
+#include <string.h>
+
+static int mesh_block(struct tw_fd *fd, int b, int nx, int ny, int nz, double ox, double oy,
+		      double oz, int mat)
+{
+	struct tw_block *k = &fd->blk[b];
+
+	k->nx = nx, k->ny = ny, k->nz = nz;
+	k->origin[0] = ox, k->origin[1] = oy, k->origin[2] = oz;
+	k->node0 = fd->nnode;
+	k->zone0 = fd->nzone;
+	k->mat = mat;
+	fd->nnode += (nx + 1) * (ny + 1) * (nz + 1);
+	fd->nzone += nx * ny * nz;
+	return 0;
+}
+
+static int bnode(const struct tw_fd *fd, int b, int i, int j, int k)
+{
+	const struct tw_block *B = &fd->blk[b];
+
+	return B->node0 + i + (B->nx + 1) * (j + (B->ny + 1) * k);
+}
+
+void tw_fd_free(struct tw_fd *fd)
+{
+	free(fd->zn);
+	free(fd->zmat);
+	free(fd->zc);
+	free(fd->zdepth);
+	free(fd->eq);
+	free(fd->spr);
+	free(fd->sup_eq);
+	free(fd->sup_sign);
+	free(fd->sup_on);
+	free(fd->u);
+	free(fd->rhs);
+	free(fd->fg);
+	free(fd->tmp);
+	free(fd->eps);
+	free(fd->ep);
+	free(fd->ep_old);
+	free(fd->xeig);
+	free(fd->yield);
+	free(fd->ext);
+	tw_sp_free(&fd->sp);
+	memset(fd, 0, sizeof(*fd));
+}
+
+static int count_div(double len, double h, const char *what)
+{
+	int n = (int)lround(len / h);
+
+	if (n < 1)
+		return tc_err(-EINVAL, "twin: %s of %g mm is less than a zone (%g mm)", what,
+			      len * 1e3, h * 1e3);
+	return n;
+}
+
+int tw_fd_build(struct tw_fd *fd, const struct tw_fd_params *p)
+{
+	double Lx = p->quarter ? p->L / 2 : p->L, Wy = p->quarter ? p->W / 2 : p->W;
+	double ox = p->quarter ? p->L / 2 : 0, oy = p->quarter ? p->W / 2 : 0;
+	int nx = count_div(Lx, p->h, "the length"), ny = count_div(Wy, p->h, "the width");
+	int nz = count_div(p->H, p->h, "the height"), nzg = 0;
+	struct tw_trip tr = {0};
+	int rc = 0;
+
+	memset(fd, 0, sizeof(*fd));
+	if (nx < 0 || ny < 0 || nz < 0)
+		return -EINVAL;
+	fd->quarter = p->quarter;
+	fd->L = p->L, fd->W = p->W, fd->H = p->H, fd->Hg = p->gravel_block ? p->Hg : 0;
+	fd->h[0] = Lx / nx, fd->h[1] = Wy / ny, fd->h[2] = p->H / nz;
+	mesh_block(fd, 0, nx, ny, nz, ox, oy, fd->Hg, 0);
+	fd->nblk = 1;
+	if (p->gravel_block) {
+		nzg = count_div(p->Hg, p->h, "the gravel layer");
+		if (nzg < 0)
+			return -EINVAL;
+		mesh_block(fd, 1, nx, ny, nzg, ox, oy, 0, 1);
+		fd->nblk = 2;
+	}
+	tw_elastic_init(&fd->el[0], p->E_a, p->nu_a, fd->h[0], fd->h[1], fd->h[2]);
+	if (p->gravel_block)
+		tw_elastic_init(&fd->el[1], p->E_g, p->nu_g, fd->h[0], fd->h[1], p->Hg / nzg);
+
+	fd->zn = calloc((size_t)fd->nzone, sizeof(*fd->zn));
+	fd->zmat = calloc((size_t)fd->nzone, 1);
+	fd->zc = calloc((size_t)fd->nzone * 3, sizeof(double));
+	fd->zdepth = calloc((size_t)fd->nzone, sizeof(double));
+	fd->eq = malloc((size_t)fd->nnode * 3 * sizeof(int));
+	fd->eps = calloc((size_t)fd->nzone, sizeof(double));
+	fd->ep = calloc((size_t)fd->nzone * 6, sizeof(double));
+	fd->ep_old = calloc((size_t)fd->nzone * 6, sizeof(double));
+	fd->xeig = calloc((size_t)fd->nzone * 6, sizeof(double));
+	fd->yield = calloc((size_t)fd->nzone, 1);
+	if (!fd->zn || !fd->zmat || !fd->zc || !fd->zdepth || !fd->eq || !fd->eps || !fd->ep ||
+	    !fd->ep_old || !fd->xeig || !fd->yield) {
+		tw_fd_free(fd);
+		return tc_err(-ENOMEM, "twin: out of memory for the mesh");
+	}
+	/* zones */
+	for (int b = 0; b < fd->nblk; b++) {
+		const struct tw_block *B = &fd->blk[b];
+		double hz = b == 0 ? fd->h[2] : p->Hg / nzg;
+
+		for (int k = 0; k < B->nz; k++)
+			for (int j = 0; j < B->ny; j++)
+				for (int i = 0; i < B->nx; i++) {
+					int z = B->zone0 + i + B->nx * (j + B->ny * k);
+
+					for (int c = 0; c < 8; c++)
+						fd->zn[z][c] = bnode(fd, b, i + (c & 1),
+								     j + ((c >> 1) & 1), k + (c >> 2));
+					fd->zmat[z] = (unsigned char)B->mat;
+					fd->zc[3 * z] = B->origin[0] + (i + 0.5) * fd->h[0];
+					fd->zc[3 * z + 1] = B->origin[1] + (j + 0.5) * fd->h[1];
+					fd->zc[3 * z + 2] = B->origin[2] + (k + 0.5) * hz;
+					fd->zdepth[z] = b == 0 ? (p->H - (k + 0.5) * hz) / p->H : NAN;
+				}
+	}
+	/* fixed degrees of freedom */
+	for (int n = 0; n < 3 * fd->nnode; n++)
+		fd->eq[n] = 0;
+	for (int b = 0; b < fd->nblk; b++) {
+		const struct tw_block *B = &fd->blk[b];
+
+		for (int k = 0; k <= B->nz; k++)
+			for (int j = 0; j <= B->ny; j++)
+				for (int i = 0; i <= B->nx; i++) {
+					int n = bnode(fd, b, i, j, k);
+
+					if (p->quarter && i == 0)
+						fd->eq[3 * n] = -1;
+					if (p->quarter && j == 0)
+						fd->eq[3 * n + 1] = -1;
+					if (b == 1 && k == 0) /* the mould's rigid bottom */
+						fd->eq[3 * n] = fd->eq[3 * n + 1] =
+							fd->eq[3 * n + 2] = -1;
+				}
+	}
+	fd->neq = 0;
+	for (int n = 0; n < 3 * fd->nnode; n++)
+		fd->eq[n] = fd->eq[n] < 0 ? -1 : fd->neq++;
+	fd->u = calloc((size_t)fd->neq, sizeof(double));
+	fd->rhs = calloc((size_t)fd->neq, sizeof(double));
+	fd->fg = calloc((size_t)fd->neq, sizeof(double));
+	fd->tmp = calloc((size_t)fd->neq, sizeof(double));
+	fd->ext = calloc((size_t)fd->neq, sizeof(double));
+	if (!fd->u || !fd->rhs || !fd->fg || !fd->tmp || !fd->ext) {
+		tw_fd_free(fd);
+		return tc_err(-ENOMEM, "twin: out of memory for the mesh");
+	}
+	/* assembly: zones */
+	for (int z = 0; z < fd->nzone && rc >= 0; z++) {
+		const struct tw_elastic *el = &fd->el[fd->zmat[z]];
+		double rho = fd->zmat[z] ? p->rho_g : p->rho_a;
+
+		for (int a = 0; a < 24; a++) {
+			int ea = fd->eq[3 * fd->zn[z][a / 3] + a % 3];
+
+			if (ea < 0)
+				continue;
+			if (a % 3 == 2)
+				fd->fg[ea] -= rho * TW_G * el->V / 8;
+			for (int c = 0; c < 24 && rc >= 0; c++) {
+				int ec = fd->eq[3 * fd->zn[z][c / 3] + c % 3];
+
+				if (ec >= ea)
+					rc = tw_trip_add(&tr, ea, ec, el->Ke[a][c]);
+			}
+		}
+	}
+	/* the interlayer springs of a continuum composite */
+	if (p->gravel_block && rc >= 0) {
+		const struct tw_block *B = &fd->blk[0];
+
+		fd->spr = calloc((size_t)(B->nx + 1) * (B->ny + 1), sizeof(*fd->spr));
+		if (!fd->spr)
+			rc = -ENOMEM;
+		for (int j = 0; j <= B->ny && rc >= 0; j++)
+			for (int i = 0; i <= B->nx && rc >= 0; i++) {
+				double wa = (i == 0 || i == B->nx) ? 0.5 : 1.0;
+				double wb = (j == 0 || j == B->ny) ? 0.5 : 1.0;
+				double A = wa * wb * fd->h[0] * fd->h[1];
+				struct tw_spring *s = &fd->spr[fd->nspr++];
+
+				s->a = bnode(fd, 0, i, j, 0);
+				s->b = bnode(fd, 1, i, j, fd->blk[1].nz);
+				s->kn = p->kn_area * A;
+				s->ks = p->ks_area * A;
+				for (int c = 0; c < 3 && rc >= 0; c++) {
+					double k = c == 2 ? s->kn : s->ks;
+					int ea = fd->eq[3 * s->a + c], eb = fd->eq[3 * s->b + c];
+
+					if (ea >= 0)
+						rc = tw_trip_add(&tr, ea, ea, k);
+					if (eb >= 0 && rc >= 0)
+						rc = tw_trip_add(&tr, eb, eb, k);
+					if (ea >= 0 && eb >= 0 && rc >= 0)
+						rc = tw_trip_add(&tr, ea, eb, -k);
+				}
+			}
+	}
+	/* unilateral supports: the lubricated base under a beam, the mould's side walls beside a
+	 * continuum gravel; a penalty spring per grid point, in contact or not */
+	if (rc >= 0) {
+		int cap = 0, nb = p->support ? (fd->blk[0].nx + 1) * (fd->blk[0].ny + 1) : 0;
+
+		if (p->gravel_block) {
+			const struct tw_block *G = &fd->blk[1];
+			cap = 2 * (G->nz + 1) * (G->nx + G->ny + 2);
+		}
+		cap += nb;
+		fd->sup_eq = calloc((size_t)cap + 1, sizeof(int));
+		fd->sup_sign = calloc((size_t)cap + 1, 1);
+		fd->sup_on = calloc((size_t)cap + 1, 1);
+		if (!fd->sup_eq || !fd->sup_sign || !fd->sup_on)
+			rc = -ENOMEM;
+		fd->k_pen = 100.0 * fd->el[0].Ke[2][2];
+		if (p->support)
+			for (int j = 0; j <= fd->blk[0].ny && rc >= 0; j++)
+				for (int i = 0; i <= fd->blk[0].nx && rc >= 0; i++) {
+					int e = fd->eq[3 * bnode(fd, 0, i, j, 0) + 2];
+					fd->sup_eq[fd->nsup] = e;
+					fd->sup_sign[fd->nsup++] = -1;
+				}
+		if (p->gravel_block) {
+			const struct tw_block *G = &fd->blk[1];
+
+			for (int k = 1; k <= G->nz && rc >= 0; k++) {
+				for (int j = 0; j <= G->ny; j++) {
+					int e = fd->eq[3 * bnode(fd, 1, G->nx, j, k)];
+					if (e >= 0) {
+						fd->sup_eq[fd->nsup] = e;
+						fd->sup_sign[fd->nsup++] = +1;
+					}
+				}
+				for (int i = 0; i <= G->nx; i++) {
+					int e = fd->eq[3 * bnode(fd, 1, i, G->ny, k) + 1];
+					if (e >= 0) {
+						fd->sup_eq[fd->nsup] = e;
+						fd->sup_sign[fd->nsup++] = +1;
+					}
+				}
+			}
+		}
+		for (int s = 0; s < fd->nsup && rc >= 0; s++) {
+			fd->sup_on[s] = 1;
+			rc = tw_trip_add(&tr, fd->sup_eq[s], fd->sup_eq[s], fd->k_pen);
+		}
+	}
+	if (rc >= 0)
+		rc = tw_sp_init(&fd->sp);
+	fd->sp.simplicial = fd->nsup > 0;
+	if (rc >= 0)
+		rc = tw_sp_build(&fd->sp, fd->neq, tr.r, tr.c, tr.v, tr.n);
+	if (rc >= 0)
+		rc = tw_sp_factor(&fd->sp);
+	tw_trip_free(&tr);
+	if (rc < 0) {
+		if (rc == -ENOMEM)
+			tc_err(rc, "twin: out of memory assembling the mesh");
+		tw_fd_free(fd);
+		return rc;
+	}
+	return 0;
+}
+
+void tw_fd_reset(struct tw_fd *fd)
+{
+	memset(fd->u, 0, (size_t)fd->neq * sizeof(double));
+	memset(fd->eps, 0, (size_t)fd->nzone * sizeof(double));
+	memset(fd->ep, 0, (size_t)fd->nzone * 6 * sizeof(double));
+	memset(fd->ep_old, 0, (size_t)fd->nzone * 6 * sizeof(double));
+	memset(fd->xeig, 0, (size_t)fd->nzone * 6 * sizeof(double));
+	memset(fd->ext, 0, (size_t)fd->neq * sizeof(double));
+	memset(fd->yield, 0, (size_t)fd->nzone);
+}
+
+/* f += V Bcᵀ D e for a zone's eigenstrain e (6). */
+static void add_eigen_load(const struct tw_fd *fd, int z, const double e[6], double *f)
+{
+	const struct tw_elastic *el = &fd->el[fd->zmat[z]];
+	double s[6];
+
+	for (int i = 0; i < 6; i++) {
+		s[i] = 0;
+		for (int k = 0; k < 6; k++)
+			s[i] += el->D[i][k] * e[k];
+	}
+	for (int a = 0; a < 24; a++) {
+		int ea = fd->eq[3 * fd->zn[z][a / 3] + a % 3];
+		double v = 0;
+
+		if (ea < 0)
+			continue;
+		for (int i = 0; i < 6; i++)
+			v += el->Bc[i][a] * s[i];
+		f[ea] += v * el->V;
+	}
+}
+
+void tw_fd_zone_strain(const struct tw_fd *fd, int z, double e[6])
+{
+	const struct tw_elastic *el = &fd->el[fd->zmat[z]];
+	double ue[24];
+
+	for (int a = 0; a < 24; a++) {
+		int ea = fd->eq[3 * fd->zn[z][a / 3] + a % 3];
+		ue[a] = ea < 0 ? 0 : fd->u[ea];
+	}
+	for (int i = 0; i < 6; i++) {
+		double s = 0;
+		for (int a = 0; a < 24; a++)
+			s += el->Bc[i][a] * ue[a];
+		e[i] = s;
+	}
+}
+
+/* The right-hand side for the current eigenstrains and plastic strains. */
+static void build_rhs(struct tw_fd *fd)
+{
+	memcpy(fd->rhs, fd->fg, (size_t)fd->neq * sizeof(double));
+	for (int n = 0; n < fd->neq; n++)
+		fd->rhs[n] += fd->ext[n];
+	for (int z = 0; z < fd->nzone; z++) {
+		double e[6];
+		const double *ep = fd->ep + 6 * z, *xe = fd->xeig + 6 * z;
+		int any = 0;
+
+		if (fd->eps[z] != 0) {
+			const double *g = fd->el[fd->zmat[z]].g;
+			for (int a = 0; a < 24; a++) {
+				int ea = fd->eq[3 * fd->zn[z][a / 3] + a % 3];
+				if (ea >= 0)
+					fd->rhs[ea] += g[a] * fd->eps[z];
+			}
+		}
+		for (int i = 0; i < 6; i++) {
+			e[i] = ep[i] + xe[i];
+			any |= e[i] != 0;
+		}
+		if (any)
+			add_eigen_load(fd, z, e, fd->rhs);
+	}
+}
+
+static double mean_abs(const double *v, int n)
+{
+	double s = 0;
+
+	for (int i = 0; i < n; i++)
+		s += fabs(v[i]);
+	return n ? s / n : 0;
+}
+
+/* Updates the base's active set from the displacements; 1 if it changed. */
+static int update_support(struct tw_fd *fd)
+{
+	int changed = 0;
+
+	for (int s = 0; s < fd->nsup; s++) {
+		int e = fd->sup_eq[s];
+		double pen = fd->sup_sign[s] * fd->u[e]; /* > 0: into the wall or base */
+		int on = fd->sup_on[s];
+
+		if (on && pen < 0) /* the penalty pulls it back: it lifts off here */
+			on = 0;
+		else if (!on && pen > 0)
+			on = 1;
+		if (on != fd->sup_on[s]) {
+			double *d = tw_sp_diag(&fd->sp, e);
+			*d += on ? fd->k_pen : -fd->k_pen;
+			fd->sup_on[s] = (unsigned char)on;
+			if (tw_sp_rank1(&fd->sp, e, on ? fd->k_pen : -fd->k_pen) < 0)
+				return -1;
+			changed = 1;
+		}
+	}
+	return changed;
+}
+
+/* Mohr–Coulomb at the gravel zones' centres: new plastic strains from the committed ones;
+ * returns the number of yielding zones. */
+static int plastic_update(struct tw_fd *fd, double *ep_new)
+{
+	int ny = 0;
+
+	for (int z = 0; z < fd->nzone; z++) {
+		const struct tw_elastic *el = &fd->el[fd->zmat[z]];
+		double e[6], s[6], st[6];
+		const double *po = fd->ep_old + 6 * z;
+
+		if (fd->zmat[z] != 1) {
+			memcpy(ep_new + 6 * z, fd->ep + 6 * z, 6 * sizeof(double));
+			continue;
+		}
+		tw_fd_zone_strain(fd, z, e);
+		for (int i = 0; i < 6; i++)
+			e[i] -= po[i] + fd->xeig[6 * z + i] + (i < 3 ? fd->eps[z] : 0);
+		for (int i = 0; i < 6; i++) {
+			s[i] = 0;
+			for (int k = 0; k < 6; k++)
+				s[i] += el->D[i][k] * e[k];
+			st[i] = s[i];
+		}
+		if (tw_mc_return(s, fd->mc_G, fd->mc_K, fd->mc_phi, fd->mc_c, fd->mc_t)) {
+			double ds[6], tr, E = el->E, nu = el->nu, G = E / (2 * (1 + nu));
+
+			for (int i = 0; i < 6; i++)
+				ds[i] = st[i] - s[i];
+			tr = ds[0] + ds[1] + ds[2];
+			for (int i = 0; i < 3; i++)
+				ep_new[6 * z + i] = po[i] + ((1 + nu) * ds[i] - nu * tr) / E;
+			for (int i = 3; i < 6; i++)
+				ep_new[6 * z + i] = po[i] + ds[i] / G;
+			fd->yield[z] = 1;
+			ny++;
+		} else {
+			memcpy(ep_new + 6 * z, po, 6 * sizeof(double));
+			fd->yield[z] = 0;
+		}
+	}
+	return ny;
+}
+
+int tw_fd_solve(struct tw_fd *fd, double tol, int max_iter)
+{
+	int it = 0, rc;
+	double *ep_new = NULL;
+
+	if (fd->mc) {
+		ep_new = malloc((size_t)fd->nzone * 6 * sizeof(double));
+		if (!ep_new)
+			return tc_err(-ENOMEM, "twin: out of memory");
+		memcpy(fd->ep, fd->ep_old, (size_t)fd->nzone * 6 * sizeof(double));
+	}
+	for (;;) {
+		it++;
+		build_rhs(fd);
+		rc = tw_sp_solve(&fd->sp, fd->rhs, fd->u);
+		if (rc < 0)
+			break;
+		if (fd->nsup) {
+			int ch = update_support(fd);
+
+			if (ch < 0) {
+				rc = -EDOM;
+				break;
+			}
+			if (ch && it < max_iter)
+				continue;
+		}
+		if (!fd->mc)
+			break;
+		fd->nyield = plastic_update(fd, ep_new);
+		{
+			/* unbalanced force of the change in plastic strain, against the load */
+			double app = mean_abs(fd->rhs, fd->neq), unb;
+
+			memset(fd->tmp, 0, (size_t)fd->neq * sizeof(double));
+			for (int z = 0; z < fd->nzone; z++) {
+				double d[6];
+				int any = 0;
+
+				for (int i = 0; i < 6; i++) {
+					d[i] = ep_new[6 * z + i] - fd->ep[6 * z + i];
+					any |= d[i] != 0;
+				}
+				if (any)
+					add_eigen_load(fd, z, d, fd->tmp);
+			}
+			unb = mean_abs(fd->tmp, fd->neq);
+			memcpy(fd->ep, ep_new, (size_t)fd->nzone * 6 * sizeof(double));
+			if (unb <= tol * app || it >= max_iter)
+				break;
+		}
+	}
+	if (fd->mc && rc >= 0) {
+		/* the final displacements for the converged plastic strains */
+		build_rhs(fd);
+		rc = tw_sp_solve(&fd->sp, fd->rhs, fd->u);
+		memcpy(fd->ep_old, fd->ep, (size_t)fd->nzone * 6 * sizeof(double));
+	}
+	free(ep_new);
+	return rc < 0 ? rc : it;
+}
+
+double tw_fd_disp(const struct tw_fd *fd, int b, int c, const double xin[3])
+{
+	const struct tw_block *B = &fd->blk[b];
+	double x[3] = {xin[0], xin[1], xin[2]}, sign = 1, f[3], v = 0;
+	double hz = b == 0 ? fd->h[2] : fd->Hg / B->nz;
+	int ix[3], n[3] = {B->nx, B->ny, B->nz};
+	double hh[3] = {fd->h[0], fd->h[1], hz};
+
+	if (fd->quarter) {
+		for (int d = 0; d < 2; d++)
+			if (x[d] < B->origin[d]) {
+				x[d] = 2 * B->origin[d] - x[d];
+				if (c == d)
+					sign = -sign;
+			}
+	}
+	for (int d = 0; d < 3; d++) {
+		double s = (x[d] - B->origin[d]) / hh[d];
+		int i = (int)floor(s);
+
+		if (i < 0)
+			i = 0;
+		if (i > n[d] - 1)
+			i = n[d] - 1;
+		ix[d] = i;
+		f[d] = s - i;
+	}
+	for (int q = 0; q < 8; q++) {
+		int a = q & 1, bb = (q >> 1) & 1, e = q >> 2;
+		double w = (a ? f[0] : 1 - f[0]) * (bb ? f[1] : 1 - f[1]) * (e ? f[2] : 1 - f[2]);
+		int nd = bnode(fd, b, ix[0] + a, ix[1] + bb, ix[2] + e), eqn = fd->eq[3 * nd + c];
+
+		if (eqn >= 0)
+			v += w * fd->u[eqn];
+	}
+	return sign * v;
+}

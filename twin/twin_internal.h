@@ -1,0 +1,404 @@
+/*
+ * twin_internal.h - what the twin's own files share: its configuration (config/twin.conf), the
+ * sparse solver wrapper, the thermal grids, the finite-difference meshes, the DEM and the
+ * specimens. Nothing outside twin/ includes this; twin.h is the public header.
+ */
+#ifndef TC_TWIN_INTERNAL_H
+#define TC_TWIN_INTERNAL_H
+
+#include "twin.h"
+
+#include <cholmod.h>
+#include <pthread.h>
+
+#define TW_G 9.81
+#define TW_MAX_SIEVES 16
+
+/* ---- configuration (twin_config.c) --------------------------------------------------------- */
+
+struct tw_cfg {
+	char path[TC_PATH_LEN];
+	/* geometry, m */
+	double beam[3], gravel_h, ref[3], gauge_len, ref_gauge_len;
+	/* numerics */
+	double zone;	     /* m */
+	double thermal_dt;   /* s */
+	double step_s;	     /* mechanics at least this often while temperatures change */
+	double max_dT;	     /* ... and whenever a zone has changed this much, °C */
+	double tol;	     /* equilibrium: unbalanced-force ratio */
+	int max_iter;
+	int threads;
+	enum tc_gravel_model gravel;
+	/* heat */
+	struct tc_thermal_bc bc;
+	/* asphalt */
+	double alpha0;	     /* constant α without alpha_T, 10⁻⁶/°C (NaN: mean of the free rows) */
+	/* mould */
+	double wall_friction;
+	/* DEM gravel */
+	double size_cut, dmax;	/* m */
+	int nsieve;
+	double sieve[TW_MAX_SIEVES], passing[TW_MAX_SIEVES]; /* m, fraction */
+	double kn_ks, friction, damping, contact_modulus; /* -, -, -, Pa */
+	double compaction;	/* Pa */
+	double dem_density;
+	uint64_t seed;
+	/* interlayer (coarse-grained parallel-bond layer) */
+	double il_thickness;	/* m: how deep the tack coat reaches into the gravel surface */
+	double il_modulus, pb_modulus, pb_kn_ks, pb_sn, pb_ss, il_friction; /* Pa, Pa, -, Pa, Pa */
+	double il_coverage;	/* fraction of the contact area the tack coat covers */
+	/* continuum gravel */
+	double g_E, g_nu, g_phi, g_c, g_t; /* Pa, -, rad, Pa, Pa */
+	/* effects */
+	int enabled[TC_EFFECT_MAX];
+	double p[TC_EFFECT_MAX][TC_EFFECT_MAX_PARAMS];
+	/* calibration */
+	int ncal;
+	char cal[3][48];
+	char cache_dir[TC_PATH_LEN];
+	int quiet;
+};
+
+int tw_cfg_load(struct tw_cfg *c, const struct tc_config *rig, const struct tc_twin_opts *o);
+/* A calibration parameter by name ("dem.contact_modulus_MPa"): its address, the factor from
+ * config units to SI, bounds in config units. */
+int tw_cfg_param(struct tw_cfg *c, const char *name, double **addr, double *scale, double *lo,
+		 double *hi);
+int tw_cfg_effects_text(const struct tw_cfg *c, char *buf, size_t n);
+
+/* ---- sparse SPD solves (twin_sparse.c, CHOLMOD) ------------------------------------------- */
+
+struct tw_sparse {
+	cholmod_common cm;
+	cholmod_sparse *A; /* upper triangle, CSC */
+	cholmod_factor *L;
+	cholmod_dense *X, *B, *Y, *E;
+	int n;
+	int started;
+	int *iperm;
+	int simplicial; /* set before tw_sp_build: a factor that tw_sp_rank1 can modify */
+};
+
+int tw_sp_init(struct tw_sparse *s);
+/* Builds A (n × n) from entries (r, c, v) with r <= c; duplicates are summed. */
+int tw_sp_build(struct tw_sparse *s, int n, const int *r, const int *c, const double *v, size_t nz);
+/* Address of A(j, j), for changing a diagonal (then refactor). */
+double *tw_sp_diag(struct tw_sparse *s, int j);
+int tw_sp_factor(struct tw_sparse *s);
+/* L Lᵀ := A + k e_j e_jᵀ (k may be negative), without refactoring (simplicial factors). */
+int tw_sp_rank1(struct tw_sparse *s, int j, double k);
+int tw_sp_solve(struct tw_sparse *s, const double *b, double *x);
+void tw_sp_matvec(const struct tw_sparse *s, const double *x, double *y);
+void tw_sp_free(struct tw_sparse *s);
+
+/* Triplet lists */
+struct tw_trip {
+	int *r, *c;
+	double *v;
+	size_t n, cap;
+};
+int tw_trip_add(struct tw_trip *t, int r, int c, double v);
+void tw_trip_free(struct tw_trip *t);
+
+/* ---- heat (twin_thermal.c) ----------------------------------------------------------------- */
+
+/* A box of nodes on a regular grid, one quarter of a specimen (mirror planes at x = 0, y = 0 of
+ * the quarter, i.e. the specimen's mid-planes), layers of materials along z. */
+struct tw_thermal_mat {
+	double k, rho_c; /* W/(m·K), J/(m³·K) */
+};
+
+struct tw_thermal {
+	int nx, ny, nz; /* nodes */
+	double dx, dy, dz;
+	double dt;
+	int *cell_mat;		/* per z cell layer: material index */
+	struct tw_thermal_mat mat[2];
+	double *T;		/* nodes, x fastest */
+	double *cap;		/* J/K */
+	double *gx, *gy, *gz;	/* conductance to the +1 neighbour, W/K */
+	double *hA;		/* W/K to the air (Robin faces) */
+	unsigned char *fixed;	/* node at the air temperature */
+	double *lu[3][2];	/* Thomas factors per direction: sub/diag' */
+	double *w1, *w2, *au; /* work */
+	double t, air;
+	double extra_cap_fn_dummy;
+};
+
+/* Face conditions of a box: for each of -x,+x,-y,+y,-z,+z the face group (or -1: mirror,
+ * i.e. no flux) and, for the composite, per z cell layer whether the side faces there belong
+ * to the asphalt (exposed) or the gravel (mould). */
+struct tw_box_faces {
+	int xlo, xhi, ylo, yhi, zlo, zhi; /* TC_FACE_* or -1 (mirror / insulated) */
+	int side_gravel_below;		  /* side faces of z cells below this index are mould */
+};
+
+int tw_thermal_init(struct tw_thermal *th, int nx, int ny, int nz, double dx, double dy, double dz,
+		    const int *cell_mat, const struct tw_thermal_mat *mats, int nmat,
+		    const struct tw_box_faces *faces, const struct tc_thermal_bc *bc, double dt,
+		    double T0);
+void tw_thermal_reset(struct tw_thermal *th, double T0);
+/* One step of dt to air_C (Douglas ADI, second order). */
+void tw_thermal_step(struct tw_thermal *th, double air_C);
+double tw_thermal_at(const struct tw_thermal *th, int i, int j, int k);
+void tw_thermal_free(struct tw_thermal *th);
+
+/* ---- finite-difference continuum (twin_fd.c) ------------------------------------------------ */
+
+struct tw_elastic {
+	double E, nu;
+	double D[6][6];
+	double Ke[24][24]; /* box zone, incompatible modes condensed */
+	double Bc[6][24];  /* strain at the centre (= zone mean) */
+	double g[24];	   /* load of a unit isotropic eigenstrain */
+	double V;
+};
+
+void tw_elastic_init(struct tw_elastic *m, double E, double nu, double hx, double hy, double hz);
+void tw_mat_D(double E, double nu, double D[6][6]);
+
+/* A box mesh of zones; node (i, j, k) with i fastest. */
+struct tw_mesh {
+	int nx, ny, nz;	     /* zones */
+	double h[3];	     /* zone size */
+	double origin[3];
+	int nnode;
+	int *eq;	     /* 3 per node: equation number or -1 (fixed) */
+	int neq;
+};
+
+static inline int tw_node(const struct tw_mesh *m, int i, int j, int k)
+{
+	return i + (m->nx + 1) * (j + (m->ny + 1) * k);
+}
+void tw_zone_nodes(const struct tw_mesh *m, int i, int j, int k, int nodes[8]);
+void tw_node_pos(const struct tw_mesh *m, int n, double x[3]);
+
+/* A finite-difference continuum of one or two box blocks of zones (block 0 the asphalt beam,
+ * block 1 the continuum gravel below it), over a quarter of the specimen (symmetry planes at the
+ * blocks' x and y origins) or the whole (DEM composite). */
+struct tw_block {
+	int nx, ny, nz;	  /* zones */
+	double origin[3]; /* the corner of the block (for a quarter: the mid-planes) */
+	int node0, zone0;
+	int mat;	  /* 0 asphalt, 1 gravel */
+};
+
+struct tw_spring {	  /* interlayer bond of the continuum: beam node a, gravel node b */
+	int a, b;
+	double kn, ks;	  /* N/m */
+};
+
+struct tw_fd {
+	int quarter;
+	double h[3];
+	double L, W, H, Hg; /* the specimen (full) */
+	int nblk;
+	struct tw_block blk[2];
+	int nnode, nzone;
+	int (*zn)[8];
+	unsigned char *zmat;
+	double *zc;	/* zone centres, 3 per zone (full-specimen coordinates) */
+	double *zdepth; /* asphalt zones: depth fraction of the centre from the top; else NaN */
+	struct tw_elastic el[2];
+	int *eq, neq;
+	int nspr;
+	struct tw_spring *spr;
+	/* unilateral frictionless supports: the free and reference beams' base, the continuum
+	 * gravel's mould side walls (each a penalty spring on one equation, on while pressed) */
+	int nsup, *sup_eq;
+	signed char *sup_sign; /* +1: the wall resists u > 0; -1: it resists u < 0 */
+	unsigned char *sup_on;
+	double k_pen;
+	struct tw_sparse sp;
+	double *u, *rhs, *fg, *tmp;
+	double *eps;		/* per zone: isotropic eigenstrain (strain) */
+	double *ep, *ep_old;	/* per zone: plastic strain (mc), 6 each */
+	double *xeig;		/* per zone: inelastic strain from effects (6) */
+	unsigned char *yield;	/* per zone: yielded in the last step */
+	int mc;
+	double mc_G, mc_K, mc_phi, mc_c, mc_t;
+	double *ext;		/* external nodal forces (DEM coupling wall), neq */
+	int nyield;
+};
+
+struct tw_fd_params {
+	int quarter, support;
+	double L, W, H, Hg, h;	  /* m */
+	double E_a, nu_a, rho_a;  /* asphalt */
+	double E_g, nu_g, rho_g;  /* continuum gravel (bulk density) */
+	double kn_area, ks_area;  /* interlayer stiffness per area, Pa/m (continuum composite) */
+	int gravel_block;	  /* 1: a continuum gravel block under the beam */
+};
+
+int tw_fd_build(struct tw_fd *fd, const struct tw_fd_params *p);
+void tw_fd_free(struct tw_fd *fd);
+/* Equilibrium for the zones' eigenstrains (fd->eps, fd->xeig) and external forces: returns the
+ * iterations (>= 1) or a negative errno. */
+int tw_fd_solve(struct tw_fd *fd, double tol, int max_iter);
+void tw_fd_reset(struct tw_fd *fd);
+/* Displacement component c at a point (full-specimen coordinates) of block b. */
+double tw_fd_disp(const struct tw_fd *fd, int b, int c, const double x[3]);
+/* Zone mean strain (6). */
+void tw_fd_zone_strain(const struct tw_fd *fd, int z, double e[6]);
+int tw_fd_vtk(const struct tw_fd *fd, const char *path, const double *u0);
+
+/* ---- Mohr–Coulomb (twin_mc.c) -------------------------------------------------------------- */
+
+/* Returns the stress on the yield surface (tension positive, Pa) for a trial stress; 1 if it
+ * yielded. Non-associated, no dilation; tension cut-off. */
+int tw_mc_return(double sig[6], double G, double K, double phi, double c, double t_cut);
+void tw_eig_sym3(const double a[6], double w[3], double v[3][3]);
+
+/* ---- DEM (twin_dem*.c) ---------------------------------------------------------------------- */
+
+struct tw_walls {
+	double lo[3], hi[3]; /* box walls; a wall with lo > hi is absent */
+	int has[6];	     /* -x +x -y +y -z +z */
+	double hi_z_rigid;   /* for the packing: the compaction platen's z */
+};
+
+struct tw_dem {
+	int n;
+	double *x, *v, *f;	/* 3 n */
+	double *w, *tq;		/* angular velocity, torque, 3 n */
+	double *r, *m, *I;	/* radius, mass, moment of inertia */
+	double *x0;		/* reference positions (for displacement output) */
+	double *fix;		/* (unused) */
+	double kn_scale;	/* kn = kn_scale × π r_min² / (r1 + r2) (PFC deformability: E*) */
+	double kn_ks, mu, damp;
+	double mu_wall;
+	double g;		/* gravity, m/s² (along -z) */
+	double dt;
+	/* walls */
+	double lo[3], hi[3];
+	int wall_on[6];
+	/* neighbour list (with contact history) */
+	int *nb_start, *nb_j;	/* CSR over i < j */
+	double *nb_ft;		/* tangential spring force, 3 per pair */
+	int nb_n, nb_cap;
+	double *xlist;		/* positions at the last list build */
+	double skin;
+	int rebuilds;
+	/* wall contact history: 6 per particle */
+	double *wall_ft;	/* 3 × 6 per particle */
+	int nthreads;
+	double *fbuf;		/* per-thread force buffers (3n × 2 arrays per thread) */
+	long steps;
+};
+
+int tw_dem_alloc(struct tw_dem *d, int n);
+void tw_dem_free(struct tw_dem *d);
+/* Builds the neighbour list (cells of the largest diameter + skin: O(N)). */
+int tw_dem_neighbours(struct tw_dem *d);
+/* One explicit step (forces, local damping, velocity Verlet); returns the unbalanced-force
+ * ratio (mean unbalanced / mean contact force). */
+double tw_dem_step(struct tw_dem *d);
+double tw_dem_kinetic(const struct tw_dem *d);
+double tw_dem_critical_dt(const struct tw_dem *d);
+/* Cycles until the ratio is below tol or max cycles; returns the cycles done. */
+long tw_dem_solve(struct tw_dem *d, double tol, long max_cycles);
+double tw_dem_porosity(const struct tw_dem *d);
+
+/* The compacted packing of the gravel layer, cached. */
+struct tw_packing {
+	int n;
+	double *x, *r; /* 3n, n */
+	double L, W, H;
+	double porosity;
+	char path[TC_PATH_LEN];
+	int from_cache;
+};
+
+int tw_packing_get(const struct tw_cfg *c, double L, double W, double H, struct tw_packing *p);
+void tw_packing_free(struct tw_packing *p);
+/* Radii with the gradation: a solid volume of (1 - porosity) L W H. */
+int tw_gradation_radii(const struct tw_cfg *c, double volume, uint64_t seed, double **r, int *n);
+
+/* ---- specimens and the model (twin_model.c, twin_beam.c, twin_composite.c) ----------------- */
+
+enum tw_kind { TW_FREE, TW_COMPOSITE, TW_REFERENCE };
+
+struct tw_gauge {
+	int ch;		 /* rig channel */
+	double depth;	 /* fraction from the top surface */
+};
+
+struct tw_sensor {
+	int ch;
+	int where;	/* 0 top surface centre, 1 gravel surface (interface) centre, 2 air */
+};
+
+struct tw_model;
+
+/* The mechanical solver of a specimen (beam alone or beam + gravel). */
+struct tw_mech;
+
+struct tw_specimen {
+	enum tw_kind kind;
+	struct tw_model *model;
+	double L, W, H, Hg;
+	struct tw_thermal th;
+	int ng, ns;
+	struct tw_gauge g[TC_MAX_CH];
+	struct tw_sensor s[TC_MAX_CH];
+	struct tw_mech *mech;
+	/* the zones' eigenstrain (µε) at the last mechanics step, and now */
+	int nzone;
+	double *eps_last, *eps_now;
+	/* output history: values at the last two mechanics steps, for extrapolation */
+	double t_mech[2];
+	double val_mech[2][TC_MAX_CH];	 /* gauge strains */
+	double theta_mech[2][TC_MAX_CH]; /* proxy (local free strain) at those steps */
+	int nmech;
+	double theta_now[TC_MAX_CH], theta_prev[TC_MAX_CH];
+	double t_th_prev;
+	double T_sensor[TC_MAX_CH], T_sensor_prev[TC_MAX_CH];
+	long iterations;
+	int steps;
+	int rc;
+	double wall_thermal, wall_mech; /* seconds spent, for the benchmarks */
+};
+
+struct tw_model {
+	const struct tc_config *rig;
+	struct tw_cfg cfg;
+	const struct tc_effect_ops *eff[TC_EFFECT_MAX];
+	int neff;
+	double T0;
+	double t, air, t_th; /* time, air, time of the last thermal step */
+	struct tw_specimen sp[3];
+	int nsp;
+	/* measured hooks' state */
+	double *meas_state;
+	double last_values[TC_MAX_CH];
+	double t_last_values;
+	/* workers */
+	pthread_t thr[2];
+	int nthr;
+	pthread_mutex_t mu;
+	pthread_cond_t cv_go, cv_done;
+	int go_gen, done_count, quit;
+	int work_sp[3];
+	int nwork;
+	struct tw_packing pack;
+	int have_pack;
+};
+
+/* Free thermal strain of the asphalt (µε from T0) at T and depth fraction d, effects applied. */
+double tw_asphalt_strain(const struct tw_model *m, double T, double d);
+double tw_gravel_strain(const struct tw_model *m, double T);
+
+/* Mechanics of one specimen: build, reset, solve for the current eigenstrains, read gauges. */
+int tw_mech_create(struct tw_specimen *sp);
+void tw_mech_reset(struct tw_specimen *sp);
+int tw_mech_solve(struct tw_specimen *sp, double t, double dt);
+void tw_mech_gauges(const struct tw_specimen *sp, double *strain_ue);
+void tw_mech_destroy(struct tw_specimen *sp);
+int tw_mech_vtk(const struct tw_specimen *sp, const char *dir, const char *prefix, int frame);
+void tw_mech_info(const struct tw_specimen *sp, struct tc_twin_info *info);
+
+/* The zone centre's temperature from the thermal grid (quarter, mirrored). */
+double tw_zone_T(const struct tw_specimen *sp, double x, double y, double z);
+
+#endif

@@ -1,0 +1,302 @@
+/*
+ * twin_mech.c - the mechanics of one specimen, whichever its model: the free and reference
+ * beams (asphalt continuum on the lubricated base), the composite with continuum gravel
+ * (`linear`, `mc`) or with DEM gravel (twin_dem_couple.c). Builds the model, turns the
+ * specimen's temperatures into zone eigenstrains (with the effects' hooks), solves, and reads
+ * the gauges.
+ */
+#include "twin_internal.h"
+#include "twin_dem_couple.h"
+
+#include <stdlib.h>
+#include <string.h>
+
+struct tw_mech {
+	struct tw_fd fd;
+	struct tw_demc *dem;	/* DEM composite, or NULL */
+	double g0[TC_MAX_CH];	/* gauge readings at rest (t = 0) */
+	double *zstate;		/* stress_update state: nstate per zone per effect */
+	int zstate_n;
+	double t_last;
+};
+
+double tw_zone_T(const struct tw_specimen *sp, double x, double y, double z)
+{
+	const struct tw_thermal *th = &sp->th;
+	double q[3] = {fabs(x - sp->L / 2), fabs(y - sp->W / 2), z}, h[3] = {th->dx, th->dy, th->dz};
+	int n[3] = {th->nx, th->ny, th->nz}, ix[3];
+	double f[3], v = 0;
+
+	for (int d = 0; d < 3; d++) {
+		double s = q[d] / h[d];
+		int i = (int)floor(s);
+
+		if (i < 0)
+			i = 0;
+		if (i > n[d] - 2)
+			i = n[d] - 2;
+		ix[d] = i;
+		f[d] = s - i;
+		if (f[d] < 0)
+			f[d] = 0;
+		if (f[d] > 1)
+			f[d] = 1;
+	}
+	for (int c = 0; c < 8; c++) {
+		int a = c & 1, b = (c >> 1) & 1, e = c >> 2;
+		double w = (a ? f[0] : 1 - f[0]) * (b ? f[1] : 1 - f[1]) * (e ? f[2] : 1 - f[2]);
+
+		v += w * tw_thermal_at(th, ix[0] + a, ix[1] + b, ix[2] + e);
+	}
+	return v;
+}
+
+static double gauge_strain(const struct tw_specimen *sp, const struct tw_fd *fd, double depth,
+			   double len)
+{
+	double z = fd->Hg + sp->H * (1 - depth), y = sp->W;
+	double a[3] = {sp->L / 2 - len / 2, y, z}, b[3] = {sp->L / 2 + len / 2, y, z};
+
+	return (tw_fd_disp(fd, 0, 0, b) - tw_fd_disp(fd, 0, 0, a)) / len;
+}
+
+void tw_mech_gauges(const struct tw_specimen *sp, double *out)
+{
+	const struct tw_mech *me = sp->mech;
+	double len = sp->kind == TW_REFERENCE ? sp->model->cfg.ref_gauge_len
+					      : sp->model->cfg.gauge_len;
+
+	for (int i = 0; i < sp->ng; i++)
+		out[i] = gauge_strain(sp, &me->fd, sp->g[i].depth, len) * 1e6 - me->g0[i];
+}
+
+/* Eigenstrains of the zones from the current temperatures. */
+static void zone_eigenstrains(struct tw_specimen *sp)
+{
+	struct tw_fd *fd = &sp->mech->fd;
+	const struct tw_model *m = sp->model;
+
+	for (int z = 0; z < fd->nzone; z++) {
+		const double *c = fd->zc + 3 * z;
+		double T = tw_zone_T(sp, c[0], c[1], c[2]);
+
+		sp->eps_now[z] = fd->zmat[z] == 0 ? tw_asphalt_strain(m, T, fd->zdepth[z])
+						  : tw_gravel_strain(m, T);
+		fd->eps[z] = sp->eps_now[z] * 1e-6;
+	}
+}
+
+/* The stress_update hooks: inelastic strain of each asphalt zone over the step. */
+static void stress_updates(struct tw_specimen *sp, double t, double dt)
+{
+	struct tw_mech *me = sp->mech;
+	struct tw_fd *fd = &me->fd;
+	const struct tw_model *m = sp->model;
+	int off = 0;
+
+	for (int k = 0; k < m->neff; k++) {
+		const struct tc_effect_ops *ops = m->eff[k];
+		int e = tc_effect_index(ops->name);
+
+		if (!(ops->hooks & TC_HOOK_STRESS_UPDATE) || !ops->stress_update) {
+			continue;
+		}
+		for (int z = 0; z < fd->nzone; z++) {
+			const struct tw_elastic *el = &fd->el[fd->zmat[z]];
+			struct tc_zone_ctx zc;
+			double eps[6], d[6] = {0};
+
+			if (fd->zmat[z] != 0)
+				continue;
+			tw_fd_zone_strain(fd, z, eps);
+			for (int i = 0; i < 6; i++)
+				eps[i] -= fd->xeig[6 * z + i] + (i < 3 ? fd->eps[z] : 0);
+			for (int i = 0; i < 6; i++) {
+				zc.sig[i] = 0;
+				for (int j = 0; j < 6; j++)
+					zc.sig[i] += el->D[i][j] * eps[j];
+			}
+			zc.T_C = tw_zone_T(sp, fd->zc[3 * z], fd->zc[3 * z + 1], fd->zc[3 * z + 2]);
+			zc.dt_s = dt;
+			zc.t_s = t;
+			zc.depth_frac = fd->zdepth[z];
+			zc.E_Pa = el->E;
+			zc.nu = el->nu;
+			zc.state = me->zstate ? me->zstate + (size_t)z * me->zstate_n + off : NULL;
+			ops->stress_update(m->cfg.p[e], &zc, d);
+			for (int i = 0; i < 6; i++)
+				fd->xeig[6 * z + i] += d[i];
+		}
+		off += ops->nstate;
+	}
+}
+
+int tw_mech_create(struct tw_specimen *sp)
+{
+	struct tw_model *m = sp->model;
+	const struct tw_cfg *c = &m->cfg;
+	const struct tc_config *rig = m->rig;
+	struct tw_mech *me = calloc(1, sizeof(*me));
+	struct tw_fd_params p = {0};
+	int rc, nst = 0;
+
+	if (!me)
+		return tc_err(-ENOMEM, "twin: out of memory");
+	sp->mech = me;
+	p.quarter = 1;
+	p.L = sp->L, p.W = sp->W, p.H = sp->H, p.Hg = sp->Hg, p.h = c->zone;
+	p.E_a = rig->mixture.E_MPa * 1e6;
+	p.nu_a = rig->mixture.nu;
+	p.rho_a = rig->mixture.density_kg_m3;
+	p.E_g = c->g_E;
+	p.nu_g = c->g_nu;
+	p.rho_g = rig->gravel.density_kg_m3 * (1 - rig->gravel.porosity);
+	/* the coarse-grained interlayer: contact and bond moduli in parallel over its thickness */
+	p.kn_area = c->il_coverage * (c->il_modulus + c->pb_modulus) / c->il_thickness;
+	p.ks_area = p.kn_area / c->pb_kn_ks;
+	if (sp->kind == TW_COMPOSITE && c->gravel == TC_GRAVEL_DEM) {
+		rc = tw_demc_create(&me->dem, sp);
+		if (rc < 0) {
+			free(me);
+			sp->mech = NULL;
+			return rc;
+		}
+	} else {
+		p.support = sp->kind != TW_COMPOSITE;
+		p.gravel_block = sp->kind == TW_COMPOSITE;
+		rc = tw_fd_build(&me->fd, &p);
+		if (rc < 0) {
+			free(me);
+			sp->mech = NULL;
+			return rc;
+		}
+		if (sp->kind == TW_COMPOSITE && c->gravel == TC_GRAVEL_MC) {
+			double E = c->g_E, nu = c->g_nu;
+
+			me->fd.mc = 1;
+			me->fd.mc_G = E / (2 * (1 + nu));
+			me->fd.mc_K = E / (3 * (1 - 2 * nu));
+			me->fd.mc_phi = c->g_phi;
+			me->fd.mc_c = c->g_c;
+			me->fd.mc_t = c->g_t;
+		}
+	}
+	for (int k = 0; k < m->neff; k++)
+		if (m->eff[k]->hooks & TC_HOOK_STRESS_UPDATE)
+			nst += m->eff[k]->nstate;
+	me->zstate_n = nst;
+	sp->nzone = me->dem ? tw_demc_fd(me->dem)->nzone : me->fd.nzone;
+	sp->eps_last = calloc((size_t)sp->nzone, sizeof(double));
+	sp->eps_now = calloc((size_t)sp->nzone, sizeof(double));
+	if (nst)
+		me->zstate = calloc((size_t)sp->nzone * nst, sizeof(double));
+	if (!sp->eps_last || !sp->eps_now || (nst && !me->zstate))
+		return tc_err(-ENOMEM, "twin: out of memory");
+	tw_mech_reset(sp);
+	return sp->rc;
+}
+
+static struct tw_fd *mech_fd(struct tw_specimen *sp)
+{
+	return sp->mech->dem ? tw_demc_fd(sp->mech->dem) : &sp->mech->fd;
+}
+
+void tw_mech_reset(struct tw_specimen *sp)
+{
+	struct tw_mech *me = sp->mech;
+	struct tw_fd *fd = mech_fd(sp);
+	int rc;
+
+	if (me->dem)
+		tw_demc_reset(me->dem);
+	else
+		tw_fd_reset(fd);
+	if (me->zstate)
+		memset(me->zstate, 0, (size_t)sp->nzone * me->zstate_n * sizeof(double));
+	memset(sp->eps_last, 0, (size_t)sp->nzone * sizeof(double));
+	memset(sp->eps_now, 0, (size_t)sp->nzone * sizeof(double));
+	memset(me->g0, 0, sizeof(me->g0));
+	/* at rest under gravity, at the initial temperature */
+	rc = me->dem ? tw_demc_solve(me->dem, 0, 0) : tw_fd_solve(fd, sp->model->cfg.tol,
+								 sp->model->cfg.max_iter);
+	sp->rc = rc < 0 ? rc : 0;
+	{
+		double g[TC_MAX_CH];
+		double len = sp->kind == TW_REFERENCE ? sp->model->cfg.ref_gauge_len
+						      : sp->model->cfg.gauge_len;
+		for (int i = 0; i < sp->ng; i++) {
+			g[i] = gauge_strain(sp, me->dem ? tw_demc_fd(me->dem) : &me->fd,
+					    sp->g[i].depth, len) *
+			       1e6;
+			me->g0[i] = g[i];
+		}
+	}
+	me->t_last = 0;
+}
+
+int tw_mech_solve(struct tw_specimen *sp, double t, double dt)
+{
+	struct tw_mech *me = sp->mech;
+	int rc;
+
+	zone_eigenstrains(sp);
+	if (me->zstate_n || sp->model->neff)
+		stress_updates(sp, t, dt);
+	if (me->dem)
+		rc = tw_demc_solve(me->dem, t, dt);
+	else
+		rc = tw_fd_solve(&me->fd, sp->model->cfg.tol, sp->model->cfg.max_iter);
+	if (rc < 0)
+		return rc;
+	sp->iterations += rc;
+	sp->steps++;
+	memcpy(sp->eps_last, sp->eps_now, (size_t)sp->nzone * sizeof(double));
+	me->t_last = t;
+	return 0;
+}
+
+void tw_mech_destroy(struct tw_specimen *sp)
+{
+	struct tw_mech *me = sp->mech;
+
+	if (!me)
+		return;
+	if (me->dem)
+		tw_demc_destroy(me->dem);
+	else
+		tw_fd_free(&me->fd);
+	free(me->zstate);
+	free(me);
+	sp->mech = NULL;
+	free(sp->eps_last);
+	free(sp->eps_now);
+	sp->eps_last = sp->eps_now = NULL;
+}
+
+void tw_mech_info(const struct tw_specimen *sp, struct tc_twin_info *info)
+{
+	const struct tw_mech *me = sp->mech;
+
+	if (me->dem) {
+		tw_demc_info(me->dem, info);
+	} else {
+		info->zones = me->fd.blk[0].nx * me->fd.blk[0].ny * me->fd.blk[0].nz *
+			      (me->fd.quarter ? 4 : 1);
+		info->bonds = me->fd.nspr;
+	}
+}
+
+int tw_mech_vtk(const struct tw_specimen *sp, const char *dir, const char *prefix, int frame)
+{
+	const struct tw_mech *me = sp->mech;
+	char path[TC_PATH_LEN * 2];
+	int rc;
+
+	snprintf(path, sizeof(path), "%s/%s_%04d.vtu", dir, prefix, frame);
+	rc = tw_fd_vtk(me->dem ? tw_demc_fd(me->dem) : &me->fd, path, NULL);
+	if (rc >= 0 && me->dem) {
+		snprintf(path, sizeof(path), "%s/%s_particles_%04d.vtp", dir, prefix, frame);
+		rc = tw_demc_vtk(me->dem, path);
+	}
+	return rc;
+}

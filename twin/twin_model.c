@@ -1,0 +1,719 @@
+/*
+ * twin_model.c - the twin as a whole: the three specimens of the rig (free beam, composite,
+ * reference beam) built from the rig's and the twin's configuration, advanced together along the
+ * air temperature (heat on its own step, mechanics whenever temperatures have moved enough),
+ * their gauges and sensors read in the rig's channel order, the effects applied, and whole
+ * histories run with α and R computed as the rig computes them.
+ *
+ * The specimens do not interact: each runs its own heat and mechanics, the composite on a
+ * worker thread beside the beams.
+ */
+#include "twin_internal.h"
+
+#include <stdlib.h>
+#include <string.h>
+
+/* ---- thermal strains with the effects' hooks --------------------------------------------- */
+
+double tw_asphalt_strain(const struct tw_model *m, double T, double d)
+{
+	double v = m->cfg.alpha0 * (T - m->T0);
+
+	for (int k = 0; k < m->neff; k++) {
+		const struct tc_effect_ops *o = m->eff[k];
+
+		if ((o->hooks & TC_HOOK_THERMAL_STRAIN) && o->thermal_strain)
+			v = o->thermal_strain(m->cfg.p[tc_effect_index(o->name)], T, m->T0, d, v);
+	}
+	return v;
+}
+
+double tw_gravel_strain(const struct tw_model *m, double T)
+{
+	double v = 0;
+
+	for (int k = 0; k < m->neff; k++) {
+		const struct tc_effect_ops *o = m->eff[k];
+
+		if ((o->hooks & TC_HOOK_GRAVEL) && o->gravel_strain)
+			v = o->gravel_strain(m->cfg.p[tc_effect_index(o->name)], T, m->T0, v);
+	}
+	return v;
+}
+
+static void collect_effects(struct tw_model *m)
+{
+	m->neff = 0;
+	for (int e = 0; e < tc_effect_count(); e++)
+		if (m->cfg.enabled[e])
+			m->eff[m->neff++] = tc_effect_at(e);
+}
+
+/* ---- specimens --------------------------------------------------------------------------- */
+
+static int thermal_build(struct tw_specimen *sp)
+{
+	const struct tw_model *m = sp->model;
+	const struct tw_cfg *c = &m->cfg;
+	const struct tc_config *rig = m->rig;
+	struct tc_thermal_bc bc = c->bc;
+	struct tw_thermal_mat mats[2] = {
+		{rig->mixture.conductivity_W_mK,
+		 rig->mixture.density_kg_m3 * rig->mixture.heat_capacity_J_kgK},
+		{rig->gravel.conductivity_W_mK, rig->gravel.density_kg_m3 *
+							(1 - rig->gravel.porosity) *
+							rig->gravel.heat_capacity_J_kgK},
+	};
+	int nx = (int)lround(sp->L / 2 / c->zone), ny = (int)lround(sp->W / 2 / c->zone);
+	int nzb = (int)lround(sp->H / c->zone), nzg = sp->Hg > 0 ? (int)lround(sp->Hg / c->zone) : 0;
+	struct tw_box_faces f = {-1, TC_FACE_EXPOSED, -1, TC_FACE_EXPOSED, TC_FACE_BASE,
+				 TC_FACE_EXPOSED, 0};
+	int cells[512];
+
+	if (nx < 1 || ny < 1 || nzb < 1 || nzb + nzg > 511)
+		return tc_err(-EINVAL, "twin: the zone size %g mm does not fit the specimen",
+			      c->zone * 1e3);
+	if (nzg > 0 && fabs(sp->Hg / nzg - sp->H / nzb) > 1e-9)
+		return tc_err(-EINVAL, "twin: the gravel layer (%g mm) and the beam (%g mm) must both "
+				       "be whole numbers of zones (zone_mm = %g)",
+			      sp->Hg * 1e3, sp->H * 1e3, c->zone * 1e3);
+	for (int k = 0; k < m->neff; k++)
+		if ((m->eff[k]->hooks & TC_HOOK_BOUNDARY) && m->eff[k]->boundary)
+			m->eff[k]->boundary(c->p[tc_effect_index(m->eff[k]->name)], &bc);
+	for (int k = 0; k < nzg + nzb; k++)
+		cells[k] = k < nzg ? 1 : 0;
+	if (nzg > 0) {
+		f.zlo = TC_FACE_MOULD;
+		f.side_gravel_below = nzg;
+	}
+	tw_thermal_free(&sp->th);
+	return tw_thermal_init(&sp->th, nx + 1, ny + 1, nzg + nzb + 1, sp->L / 2 / nx,
+			       sp->W / 2 / ny, sp->H / nzb, cells, mats, 2, &f, &bc,
+			       c->thermal_dt, m->T0);
+}
+
+/* The section fit of the zones' eigenstrain at mid-length: a + b (z - z̄) at each gauge's
+ * depth, the plane-section estimate that carries a gauge's value between mechanics steps. */
+static void section_proxy(struct tw_specimen *sp, double *theta)
+{
+	const struct tw_model *m = sp->model;
+	const struct tw_thermal *th = &sp->th;
+	int nzg = sp->Hg > 0 ? (int)lround(sp->Hg / th->dz) : 0, nz = th->nz - 1 - nzg;
+	double sw = 0, sz = 0, se = 0, szz = 0, sze = 0;
+
+	for (int k = 0; k < nz; k++) {
+		double z = (k + 0.5) * th->dz, d = 1 - z / sp->H;
+		for (int j = 0; j + 1 < th->ny; j++) {
+			double y = sp->W / 2 + (j + 0.5) * th->dy;
+			double T = tw_zone_T(sp, sp->L / 2 + th->dx / 2, y, sp->Hg + z);
+			double e = tw_asphalt_strain(m, T, d);
+
+			sw += 1, sz += z, se += e, szz += z * z, sze += z * e;
+		}
+	}
+	{
+		double zb = sz / sw, eb = se / sw, b = (sze - sw * zb * eb) / (szz - sw * zb * zb);
+
+		for (int i = 0; i < sp->ng; i++)
+			theta[i] = eb + b * (sp->H * (1 - sp->g[i].depth) - zb);
+	}
+}
+
+static double sensor_T(const struct tw_specimen *sp, int where)
+{
+	const struct tw_thermal *th = &sp->th;
+	int nzg = sp->Hg > 0 ? (int)lround(sp->Hg / th->dz) : 0;
+
+	if (where == 1)
+		return tw_thermal_at(th, 0, 0, nzg);
+	return tw_thermal_at(th, 0, 0, th->nz - 1);
+}
+
+static void specimen_sample(struct tw_specimen *sp)
+{
+	memcpy(sp->theta_prev, sp->theta_now, sizeof(sp->theta_now));
+	memcpy(sp->T_sensor_prev, sp->T_sensor, sizeof(sp->T_sensor));
+	section_proxy(sp, sp->theta_now);
+	for (int i = 0; i < sp->ns; i++)
+		sp->T_sensor[i] = sensor_T(sp, sp->s[i].where);
+}
+
+static int specimen_mech_step(struct tw_specimen *sp, double t)
+{
+	double dt = sp->nmech ? t - sp->t_mech[1] : 0;
+	int rc = tw_mech_solve(sp, t, dt);
+
+	if (rc < 0)
+		return rc;
+	sp->t_mech[0] = sp->t_mech[1];
+	memcpy(sp->val_mech[0], sp->val_mech[1], sizeof(sp->val_mech[0]));
+	memcpy(sp->theta_mech[0], sp->theta_mech[1], sizeof(sp->theta_mech[0]));
+	sp->t_mech[1] = t;
+	tw_mech_gauges(sp, sp->val_mech[1]);
+	memcpy(sp->theta_mech[1], sp->theta_now, sizeof(sp->theta_now));
+	sp->nmech++;
+	return 0;
+}
+
+/* The largest change of a zone's eigenstrain since the last mechanics step, as °C. */
+static double max_change_C(struct tw_specimen *sp)
+{
+	const struct tw_model *m = sp->model;
+	struct tw_fd *fd = NULL;
+	double worst = 0, a = m->cfg.alpha0 > 1 ? m->cfg.alpha0 : 30;
+	(void)fd;
+
+	/* sampled over the mid-length section proxy and the sensors: cheap and monotone with the
+	 * field's change */
+	for (int i = 0; i < sp->ng; i++) {
+		double d = fabs(sp->theta_now[i] - sp->theta_mech[1][i]) / a;
+		if (d > worst)
+			worst = d;
+	}
+	return worst;
+}
+
+/* Advances one specimen's heat through the thermal steps up to t, with mechanics when due. */
+static int specimen_advance(struct tw_specimen *sp, double t_from, double t_to, double air)
+{
+	const struct tw_cfg *c = &sp->model->cfg;
+	double dt = c->thermal_dt, t = t_from;
+
+	while (t + dt <= t_to + 1e-9) {
+		double ch;
+
+		double w0 = tc_wall_now(), w1;
+
+		tw_thermal_step(&sp->th, air);
+		t += dt;
+		specimen_sample(sp);
+		w1 = tc_wall_now();
+		sp->wall_thermal += w1 - w0;
+		ch = max_change_C(sp);
+		if (ch >= c->max_dT || (t - sp->t_mech[1] >= c->step_s - 1e-9 && ch >= 0.002)) {
+			int rc = specimen_mech_step(sp, t);
+			sp->wall_mech += tc_wall_now() - w1;
+			if (rc < 0)
+				return rc;
+		}
+	}
+	return 0;
+}
+
+static void specimen_reset(struct tw_specimen *sp)
+{
+	tw_thermal_reset(&sp->th, sp->model->T0);
+	tw_mech_reset(sp);
+	sp->nmech = 0;
+	sp->t_mech[0] = sp->t_mech[1] = 0;
+	memset(sp->val_mech, 0, sizeof(sp->val_mech));
+	specimen_sample(sp);
+	specimen_sample(sp);
+	memcpy(sp->theta_mech[0], sp->theta_now, sizeof(sp->theta_now));
+	memcpy(sp->theta_mech[1], sp->theta_now, sizeof(sp->theta_now));
+	sp->iterations = 0;
+	sp->steps = 0;
+	sp->wall_thermal = sp->wall_mech = 0;
+}
+
+/* ---- workers ------------------------------------------------------------------------------ */
+
+static void *worker(void *arg)
+{
+	struct tw_model *m = arg;
+	int seen = 0;
+
+	pthread_mutex_lock(&m->mu);
+	for (;;) {
+		while (m->go_gen == seen && !m->quit)
+			pthread_cond_wait(&m->cv_go, &m->mu);
+		if (m->quit)
+			break;
+		seen = m->go_gen;
+		pthread_mutex_unlock(&m->mu);
+		{
+			struct tw_specimen *sp = &m->sp[m->work_sp[0]];
+
+			sp->rc = specimen_advance(sp, m->t_th, m->t, m->air);
+		}
+		pthread_mutex_lock(&m->mu);
+		m->done_count++;
+		pthread_cond_signal(&m->cv_done);
+	}
+	pthread_mutex_unlock(&m->mu);
+	return NULL;
+}
+
+/* ---- the model ---------------------------------------------------------------------------- */
+
+static int add_specimen(struct tw_model *m, enum tw_kind kind)
+{
+	struct tw_specimen *sp = &m->sp[m->nsp];
+	const struct tw_cfg *c = &m->cfg;
+	const struct tc_config *rig = m->rig;
+	static const char *const names[] = {"free", "composite", "reference"};
+	int rc;
+
+	memset(sp, 0, sizeof(*sp));
+	sp->kind = kind;
+	sp->model = m;
+	if (kind == TW_REFERENCE) {
+		sp->L = c->ref[0], sp->W = c->ref[1], sp->H = c->ref[2];
+	} else {
+		sp->L = c->beam[0], sp->W = c->beam[1], sp->H = c->beam[2];
+	}
+	sp->Hg = kind == TW_COMPOSITE ? c->gravel_h : 0;
+	for (int i = 0; i < rig->nch; i++) {
+		const struct tc_channel_cfg *ch = &rig->ch[i];
+
+		if (ch->kind == TC_CH_STRAIN && strcmp(ch->specimen, names[kind]) == 0) {
+			sp->g[sp->ng].ch = i;
+			sp->g[sp->ng].depth = ch->depth_frac;
+			sp->ng++;
+		} else if (ch->kind == TC_CH_TEMPERATURE) {
+			int where = -1;
+
+			if (strcmp(ch->specimen, names[kind]) == 0)
+				where = 0;
+			else if (kind == TW_COMPOSITE && strcmp(ch->specimen, "gravel") == 0)
+				where = 1;
+			if (where >= 0) {
+				sp->s[sp->ns].ch = i;
+				sp->s[sp->ns].where = where;
+				sp->ns++;
+			}
+		}
+	}
+	if (sp->ng == 0 && sp->ns == 0)
+		return 0; /* this rig has nothing on that specimen */
+	rc = thermal_build(sp);
+	if (rc < 0)
+		return rc;
+	rc = tw_mech_create(sp);
+	if (rc < 0) {
+		tw_thermal_free(&sp->th);
+		return rc;
+	}
+	m->nsp++;
+	return 0;
+}
+
+static int model_build(struct tw_model *m)
+{
+	int rc;
+
+	collect_effects(m);
+	m->nsp = 0;
+	rc = add_specimen(m, TW_FREE);
+	if (rc >= 0)
+		rc = add_specimen(m, TW_COMPOSITE);
+	if (rc >= 0)
+		rc = add_specimen(m, TW_REFERENCE);
+	return rc;
+}
+
+static void model_unbuild(struct tw_model *m)
+{
+	for (int i = 0; i < m->nsp; i++) {
+		tw_mech_destroy(&m->sp[i]);
+		tw_thermal_free(&m->sp[i].th);
+	}
+	m->nsp = 0;
+}
+
+void tc_twin_destroy(struct tc_twin *tw)
+{
+	struct tw_model *m = (struct tw_model *)tw;
+
+	if (!m)
+		return;
+	if (m->nthr) {
+		pthread_mutex_lock(&m->mu);
+		m->quit = 1;
+		pthread_cond_broadcast(&m->cv_go);
+		pthread_mutex_unlock(&m->mu);
+		pthread_join(m->thr[0], NULL);
+		pthread_mutex_destroy(&m->mu);
+		pthread_cond_destroy(&m->cv_go);
+		pthread_cond_destroy(&m->cv_done);
+	}
+	model_unbuild(m);
+	if (m->have_pack)
+		tw_packing_free(&m->pack);
+	free(m->meas_state);
+	free(m);
+}
+
+int tc_twin_create(struct tc_twin **out, const struct tc_config *rig, const struct tc_twin_opts *o)
+{
+	struct tw_model *m = calloc(1, sizeof(*m));
+	int rc;
+
+	*out = NULL;
+	if (!m)
+		return tc_err(-ENOMEM, "twin: out of memory");
+	m->rig = rig;
+	m->T0 = rig->program.initial_C;
+	rc = tw_cfg_load(&m->cfg, rig, o);
+	if (rc >= 0)
+		rc = model_build(m);
+	if (rc >= 0) {
+		m->meas_state = calloc((size_t)rig->nch * 64, sizeof(double));
+		if (!m->meas_state)
+			rc = tc_err(-ENOMEM, "twin: out of memory");
+	}
+	if (rc >= 0 && m->cfg.threads > 1 && m->nsp > 1) {
+		pthread_mutex_init(&m->mu, NULL);
+		pthread_cond_init(&m->cv_go, NULL);
+		pthread_cond_init(&m->cv_done, NULL);
+		if (pthread_create(&m->thr[0], NULL, worker, m) == 0)
+			m->nthr = 1;
+	}
+	if (rc < 0) {
+		tc_twin_destroy((struct tc_twin *)m);
+		return rc;
+	}
+	*out = (struct tc_twin *)m;
+	return tc_twin_reset(*out);
+}
+
+static void compute_values(struct tw_model *m, double t, double *v);
+
+int tc_twin_reset(struct tc_twin *tw)
+{
+	struct tw_model *m = (struct tw_model *)tw;
+
+	m->t = m->t_th = 0;
+	m->air = m->T0;
+	for (int i = 0; i < m->nsp; i++) {
+		specimen_reset(&m->sp[i]);
+		if (m->sp[i].rc < 0)
+			return m->sp[i].rc;
+	}
+	memset(m->meas_state, 0, (size_t)m->rig->nch * 64 * sizeof(double));
+	m->t_last_values = 0;
+	compute_values(m, 0, m->last_values);
+	return 0;
+}
+
+int tc_twin_advance(struct tc_twin *tw, double t, double air)
+{
+	struct tw_model *m = (struct tw_model *)tw;
+	double dt = m->cfg.thermal_dt;
+	int due, rc = 0;
+
+	if (!(t >= m->t - 1e-9))
+		return tc_err(-EINVAL, "twin: time went backwards (%g after %g s)", t, m->t);
+	if (!isfinite(air))
+		air = m->air; /* a missing reading: keep the last */
+	due = m->t_th + dt <= t + 1e-9;
+	m->air = air;
+	m->t = t;
+	if (due) {
+		int par = m->nthr && m->nsp > 1;
+		int ci = -1;
+
+		for (int i = 0; i < m->nsp; i++)
+			if (m->sp[i].kind == TW_COMPOSITE)
+				ci = i;
+		if (par && ci >= 0) {
+			pthread_mutex_lock(&m->mu);
+			m->work_sp[0] = ci;
+			m->done_count = 0;
+			m->go_gen++;
+			pthread_cond_signal(&m->cv_go);
+			pthread_mutex_unlock(&m->mu);
+		}
+		for (int i = 0; i < m->nsp; i++) {
+			if (par && i == ci)
+				continue;
+			m->sp[i].rc = specimen_advance(&m->sp[i], m->t_th, t, air);
+		}
+		if (par && ci >= 0) {
+			pthread_mutex_lock(&m->mu);
+			while (m->done_count == 0)
+				pthread_cond_wait(&m->cv_done, &m->mu);
+			pthread_mutex_unlock(&m->mu);
+		}
+		while (m->t_th + dt <= t + 1e-9)
+			m->t_th += dt;
+		for (int i = 0; i < m->nsp; i++)
+			if (m->sp[i].rc < 0)
+				rc = m->sp[i].rc;
+		if (rc < 0)
+			return rc;
+	}
+	compute_values(m, t, m->last_values);
+	m->t_last_values = t;
+	return 0;
+}
+
+/* True values at t from the last steps, then what the instruments make of them. */
+static void compute_values(struct tw_model *m, double t, double *v)
+{
+	const struct tc_config *rig = m->rig;
+	double dt_th = m->cfg.thermal_dt, dt_read = t - m->t_last_values;
+
+	for (int i = 0; i < rig->nch; i++)
+		v[i] = NAN;
+	for (int s = 0; s < m->nsp; s++) {
+		struct tw_specimen *sp = &m->sp[s];
+		double f = (t - m->t_th) / dt_th; /* extrapolation beyond the last thermal step */
+
+		for (int g = 0; g < sp->ng; g++) {
+			double th = sp->theta_now[g] + f * (sp->theta_now[g] - sp->theta_prev[g]);
+			double d_last = sp->theta_mech[1][g] - sp->theta_mech[0][g];
+			double slope = 1.0;
+
+			if (sp->nmech >= 2 && fabs(d_last) > 1e-3)
+				slope = (sp->val_mech[1][g] - sp->val_mech[0][g]) / d_last;
+			if (slope < 0)
+				slope = 0;
+			if (slope > 1.5)
+				slope = 1.5;
+			v[sp->g[g].ch] = sp->val_mech[1][g] + slope * (th - sp->theta_mech[1][g]);
+		}
+		for (int k = 0; k < sp->ns; k++) {
+			double T = sp->T_sensor[k];
+
+			if (sp->s[k].where == 0)
+				T = m->air; /* the top surface is at the air */
+			else
+				T += f * (sp->T_sensor[k] - sp->T_sensor_prev[k]);
+			v[sp->s[k].ch] = T;
+		}
+	}
+	for (int i = 0; i < rig->nch; i++)
+		if (rig->ch[i].kind == TC_CH_TEMPERATURE && strcmp(rig->ch[i].specimen, "chamber") == 0)
+			v[i] = m->air;
+	/* the measured-value hooks */
+	for (int k = 0; k < m->neff; k++) {
+		const struct tc_effect_ops *o = m->eff[k];
+		int e = tc_effect_index(o->name);
+
+		if (!(o->hooks & TC_HOOK_MEASURED) || !o->measured)
+			continue;
+		for (int i = 0; i < rig->nch; i++) {
+			struct tc_reading_ctx r = {0};
+			int partner = rig->ch[i].partner_idx;
+
+			if (!isfinite(v[i]))
+				continue;
+			r.is_strain = rig->ch[i].kind == TC_CH_STRAIN;
+			r.channel = i;
+			r.t_s = t;
+			r.dt_s = dt_read;
+			r.T_C = r.is_strain ? (partner >= 0 ? v[partner] : m->air) : v[i];
+			r.T0_C = m->T0;
+			r.value = v[i];
+			r.state = m->meas_state + (size_t)i * 64 + 8 * k;
+			o->measured(m->cfg.p[e], &r);
+			v[i] = r.value;
+		}
+	}
+}
+
+void tc_twin_values(const struct tc_twin *tw, double *v)
+{
+	const struct tw_model *m = (const struct tw_model *)tw;
+
+	memcpy(v, m->last_values, (size_t)m->rig->nch * sizeof(double));
+}
+
+double tc_twin_time(const struct tc_twin *tw)
+{
+	return ((const struct tw_model *)tw)->t;
+}
+
+/* ---- effects ------------------------------------------------------------------------------ */
+
+int tc_twin_set_effect(struct tc_twin *tw, const char *name, int enabled, const double *p)
+{
+	struct tw_model *m = (struct tw_model *)tw;
+	const struct tc_effect_ops *ops = tc_effect_find(name);
+	int e = tc_effect_index(name), rebuild;
+
+	if (!ops)
+		return -ENOENT;
+	if (p)
+		for (int i = 0; i < ops->nparam; i++)
+			if (!(p[i] >= ops->param[i].lo && p[i] <= ops->param[i].hi))
+				return tc_err(-EINVAL, "effect %s: %s = %g is outside [%g, %g] %s",
+					      name, ops->param[i].name, p[i], ops->param[i].lo,
+					      ops->param[i].hi, ops->param[i].unit);
+	if (p)
+		memcpy(m->cfg.p[e], p, (size_t)ops->nparam * sizeof(double));
+	rebuild = (ops->hooks & TC_HOOK_STRESS_UPDATE) && m->cfg.enabled[e] != !!enabled;
+	m->cfg.enabled[e] = !!enabled;
+	collect_effects(m);
+	if (ops->hooks & TC_HOOK_BOUNDARY)
+		for (int i = 0; i < m->nsp; i++) {
+			int rc = thermal_build(&m->sp[i]);
+			if (rc < 0)
+				return rc;
+		}
+	if (rebuild) {
+		model_unbuild(m);
+		return model_build(m) < 0 ? -EINVAL : tc_twin_reset(tw);
+	}
+	return 0;
+}
+
+int tc_twin_get_effect(const struct tc_twin *tw, const char *name, double *p)
+{
+	const struct tw_model *m = (const struct tw_model *)tw;
+	const struct tc_effect_ops *ops = tc_effect_find(name);
+	int e = tc_effect_index(name);
+
+	if (!ops)
+		return -ENOENT;
+	if (p)
+		memcpy(p, m->cfg.p[e], (size_t)ops->nparam * sizeof(double));
+	return m->cfg.enabled[e];
+}
+
+/* ---- whole histories --------------------------------------------------------------------- */
+
+int tc_twin_program_history(const struct tc_config *rig, double **t, double **air, size_t *n)
+{
+	const struct tc_program_cfg *p = &rig->program;
+	size_t len = (size_t)ceil(tc_program_duration_s(p)) + 1;
+	double ramp_end = p->initial_hold_s + (p->final_C - p->initial_C) / p->ramp_C_per_s;
+
+	*t = malloc(len * sizeof(double));
+	*air = malloc(len * sizeof(double));
+	if (!*t || !*air) {
+		free(*t);
+		free(*air);
+		return tc_err(-ENOMEM, "twin: out of memory");
+	}
+	for (size_t i = 0; i < len; i++) {
+		double s = (double)i;
+
+		(*t)[i] = s;
+		if (s <= p->initial_hold_s)
+			(*air)[i] = p->initial_C;
+		else if (s < ramp_end)
+			(*air)[i] = p->initial_C + p->ramp_C_per_s * (s - p->initial_hold_s);
+		else
+			(*air)[i] = p->final_C;
+	}
+	*n = len;
+	return 0;
+}
+
+/* Mean of column c of rows with t in (a, b]. */
+static double window_mean(const double *t, const double *out, size_t n, int nch, int c, double a,
+			  double b)
+{
+	double s = 0;
+	int k = 0;
+
+	for (size_t i = 0; i < n; i++)
+		if (t[i] > a && t[i] <= b && isfinite(out[i * nch + c])) {
+			s += out[i * nch + c];
+			k++;
+		}
+	return k ? s / k : NAN;
+}
+
+int tc_twin_run(struct tc_twin *tw, const double *t, const double *air, size_t n, double *out,
+		struct tc_twin_result *res)
+{
+	struct tw_model *m = (struct tw_model *)tw;
+	const struct tc_config *rig = m->rig;
+	int nch = rig->nch, rc;
+	double *buf = out, w0 = tc_wall_now();
+	double t_cool = rig->program.initial_hold_s, base = rig->alpha_baseline_s;
+
+	if (n < 2)
+		return tc_err(-EINVAL, "twin: a history needs at least two points");
+	if (!buf) {
+		buf = malloc(n * (size_t)nch * sizeof(double));
+		if (!buf)
+			return tc_err(-ENOMEM, "twin: out of memory");
+	}
+	rc = tc_twin_reset(tw);
+	for (size_t i = 0; i < n && rc >= 0; i++) {
+		rc = tc_twin_advance(tw, t[i], air[i]);
+		if (rc >= 0)
+			tc_twin_values(tw, buf + i * nch);
+	}
+	if (rc >= 0 && res) {
+		double t_end = t[n - 1];
+		double af = 0, ac = 0;
+		int nf = 0, nc = 0;
+
+		memset(res, 0, sizeof(*res));
+		for (int c = 0; c < nch; c++) {
+			const struct tc_channel_cfg *ch = &rig->ch[c];
+			double e0, e1, T0, T1;
+			int p = ch->partner_idx;
+
+			if (ch->kind != TC_CH_STRAIN)
+				continue;
+			e0 = window_mean(t, buf, n, nch, c, t_cool - base, t_cool);
+			e1 = window_mean(t, buf, n, nch, c, t_end - base, t_end);
+			T0 = window_mean(t, buf, n, nch, p, t_cool - base, t_cool);
+			T1 = window_mean(t, buf, n, nch, p, t_end - base, t_end);
+			res->strain_idx[res->nstrain] = c;
+			res->alpha[res->nstrain] = fabs(T1 - T0) >= rig->alpha_min_cooling_C
+							   ? (e1 - e0) / (T1 - T0)
+							   : NAN;
+			if (isfinite(res->alpha[res->nstrain])) {
+				if (strcmp(ch->specimen, "free") == 0)
+					af += res->alpha[res->nstrain], nf++;
+				else if (strcmp(ch->specimen, "composite") == 0)
+					ac += res->alpha[res->nstrain], nc++;
+			}
+			res->nstrain++;
+		}
+		res->alpha_free = nf ? af / nf : NAN;
+		res->alpha_comp = nc ? ac / nc : NAN;
+		res->R = nf && nc ? (res->alpha_free - res->alpha_comp) / res->alpha_free : NAN;
+		for (int i = 0; i < m->nsp; i++) {
+			res->steps += m->sp[i].steps;
+			res->iterations += m->sp[i].iterations;
+		}
+		res->wall_s = tc_wall_now() - w0;
+		if (getenv("TCRIG_TWIN_DEBUG"))
+			for (int i = 0; i < m->nsp; i++)
+				fprintf(stderr, "twin: specimen %d: %d steps, %ld iterations, heat %.3f s, "
+						"mechanics %.3f s\n",
+					m->sp[i].kind, m->sp[i].steps, m->sp[i].iterations,
+					m->sp[i].wall_thermal, m->sp[i].wall_mech);
+	}
+	if (buf != out)
+		free(buf);
+	return rc;
+}
+
+/* ---- info --------------------------------------------------------------------------------- */
+
+void tc_twin_info(const struct tc_twin *tw, struct tc_twin_info *info)
+{
+	const struct tw_model *m = (const struct tw_model *)tw;
+
+	memset(info, 0, sizeof(*info));
+	info->gravel = m->cfg.gravel;
+	info->gravel_name = tc_gravel_name(m->cfg.gravel);
+	info->zone_mm = m->cfg.zone * 1e3;
+	info->size_cut_mm = m->cfg.size_cut * 1e3;
+	tw_cfg_effects_text(&m->cfg, info->effects, sizeof(info->effects));
+	for (int i = 0; i < m->nsp; i++)
+		if (m->sp[i].kind == TW_COMPOSITE)
+			tw_mech_info(&m->sp[i], info);
+}
+
+int tc_twin_write_vtk(struct tc_twin *tw, const char *dir, int frame)
+{
+	struct tw_model *m = (struct tw_model *)tw;
+	static const char *const names[] = {"free", "composite", "reference"};
+
+	for (int i = 0; i < m->nsp; i++) {
+		int rc = tw_mech_vtk(&m->sp[i], dir, names[m->sp[i].kind], frame);
+		if (rc < 0)
+			return rc;
+	}
+	return 0;
+}

@@ -1,0 +1,212 @@
+/*
+ * twin_sparse.c - sparse symmetric positive definite solves for the twin's quasi-static
+ * mechanics, with CHOLMOD (SuiteSparse): a matrix is assembled once from triplets, analysed and
+ * factored once, and then solved many times (one solve per equilibrium iteration); a change of
+ * diagonal values (a support coming into or out of contact) refactors numerically only.
+ */
+#include "twin_internal.h"
+
+#include <dlfcn.h>
+#include <stdlib.h>
+#include <string.h>
+
+/* OpenBLAS starts one thread per core; the twin runs its specimens on its own threads, so
+ * each BLAS call stays on its caller's thread. */
+static void blas_one_thread(void)
+{
+	static int done;
+	void (*set)(int);
+
+	if (done)
+		return;
+	done = 1;
+	*(void **)&set = dlsym(RTLD_DEFAULT, "openblas_set_num_threads");
+	if (set)
+		set(1);
+	*(void **)&set = dlsym(RTLD_DEFAULT, "omp_set_num_threads");
+	if (set)
+		set(1);
+}
+
+int tw_trip_add(struct tw_trip *t, int r, int c, double v)
+{
+	if (t->n == t->cap) {
+		size_t cap = t->cap ? t->cap * 2 : 4096;
+		int *nr = realloc(t->r, cap * sizeof(int)), *nc;
+		double *nv;
+
+		if (!nr)
+			return -ENOMEM;
+		t->r = nr;
+		nc = realloc(t->c, cap * sizeof(int));
+		if (!nc)
+			return -ENOMEM;
+		t->c = nc;
+		nv = realloc(t->v, cap * sizeof(double));
+		if (!nv)
+			return -ENOMEM;
+		t->v = nv;
+		t->cap = cap;
+	}
+	if (r > c) {
+		int s = r;
+		r = c;
+		c = s;
+	}
+	t->r[t->n] = r;
+	t->c[t->n] = c;
+	t->v[t->n] = v;
+	t->n++;
+	return 0;
+}
+
+void tw_trip_free(struct tw_trip *t)
+{
+	free(t->r);
+	free(t->c);
+	free(t->v);
+	memset(t, 0, sizeof(*t));
+}
+
+int tw_sp_init(struct tw_sparse *s)
+{
+	memset(s, 0, sizeof(*s));
+	blas_one_thread();
+	if (!cholmod_start(&s->cm))
+		return tc_err(-ENOMEM, "twin: cannot start CHOLMOD");
+	s->cm.print = 0;
+	s->cm.error_handler = NULL;
+	s->started = 1;
+	return 0;
+}
+
+int tw_sp_build(struct tw_sparse *s, int n, const int *r, const int *c, const double *v, size_t nz)
+{
+	cholmod_triplet *T = cholmod_allocate_triplet((size_t)n, (size_t)n, nz, 1, CHOLMOD_REAL,
+						      &s->cm);
+
+	if (!T)
+		return tc_err(-ENOMEM, "twin: out of memory for a %d-equation system", n);
+	memcpy(T->i, r, nz * sizeof(int));
+	memcpy(T->j, c, nz * sizeof(int));
+	memcpy(T->x, v, nz * sizeof(double));
+	T->nnz = nz;
+	if (s->A)
+		cholmod_free_sparse(&s->A, &s->cm);
+	s->A = cholmod_triplet_to_sparse(T, nz, &s->cm);
+	cholmod_free_triplet(&T, &s->cm);
+	if (!s->A)
+		return tc_err(-ENOMEM, "twin: out of memory for a %d-equation system", n);
+	s->n = n;
+	if (s->L)
+		cholmod_free_factor(&s->L, &s->cm);
+	if (s->simplicial)
+		s->cm.supernodal = CHOLMOD_SIMPLICIAL;
+	s->L = cholmod_analyze(s->A, &s->cm);
+	if (!s->L)
+		return tc_err(-ENOMEM, "twin: cannot analyse a %d-equation system", n);
+	return 0;
+}
+
+double *tw_sp_diag(struct tw_sparse *s, int j)
+{
+	const int *p = s->A->p, *i = s->A->i;
+	double *x = s->A->x;
+
+	for (int k = p[j]; k < p[j + 1]; k++)
+		if (i[k] == j)
+			return &x[k];
+	return NULL;
+}
+
+int tw_sp_factor(struct tw_sparse *s)
+{
+	if (!cholmod_factorize(s->A, s->L, &s->cm) || s->cm.status != CHOLMOD_OK)
+		return tc_err(-EDOM, "twin: the stiffness matrix is not positive definite (a part "
+				     "of the model is not held: status %d)",
+			      s->cm.status);
+	return 0;
+}
+
+int tw_sp_solve(struct tw_sparse *s, const double *b, double *x)
+{
+	if (!s->B) {
+		s->B = cholmod_zeros((size_t)s->n, 1, CHOLMOD_REAL, &s->cm);
+		if (!s->B)
+			return tc_err(-ENOMEM, "twin: out of memory");
+	}
+	memcpy(s->B->x, b, (size_t)s->n * sizeof(double));
+	if (!cholmod_solve2(CHOLMOD_A, s->L, s->B, NULL, &s->X, NULL, &s->Y, &s->E, &s->cm))
+		return tc_err(-EDOM, "twin: solve failed");
+	memcpy(x, s->X->x, (size_t)s->n * sizeof(double));
+	return 0;
+}
+
+int tw_sp_rank1(struct tw_sparse *s, int j, double k)
+{
+	cholmod_sparse *C = cholmod_allocate_sparse((size_t)s->n, 1, 1, 1, 1, 0, CHOLMOD_REAL,
+						    &s->cm);
+	int ok;
+
+	if (!C)
+		return tc_err(-ENOMEM, "twin: out of memory");
+	((int *)C->p)[0] = 0;
+	((int *)C->p)[1] = 1;
+	if (!s->iperm) {
+		const int *P = s->L->Perm;
+
+		s->iperm = malloc((size_t)s->n * sizeof(int));
+		if (!s->iperm) {
+			cholmod_free_sparse(&C, &s->cm);
+			return tc_err(-ENOMEM, "twin: out of memory");
+		}
+		for (int k = 0; k < s->n; k++)
+			s->iperm[P ? P[k] : k] = k;
+	}
+	((int *)C->i)[0] = s->iperm[j]; /* C is in the factor's permuted order */
+	((double *)C->x)[0] = sqrt(fabs(k));
+	ok = cholmod_updown(k > 0, C, s->L, &s->cm);
+	cholmod_free_sparse(&C, &s->cm);
+	if (!ok)
+		return tc_err(-EDOM, "twin: factor update failed");
+	return 0;
+}
+
+void tw_sp_matvec(const struct tw_sparse *s, const double *x, double *y)
+{
+	const int *p = s->A->p, *ri = s->A->i;
+	const double *a = s->A->x;
+
+	memset(y, 0, (size_t)s->n * sizeof(double));
+	for (int j = 0; j < s->n; j++) {
+		double xj = x[j], acc = 0;
+
+		for (int k = p[j]; k < p[j + 1]; k++) {
+			int i = ri[k];
+
+			if (i == j) {
+				acc += a[k] * xj;
+			} else {
+				acc += a[k] * x[i];
+				y[i] += a[k] * xj;
+			}
+		}
+		y[j] += acc;
+	}
+}
+
+void tw_sp_free(struct tw_sparse *s)
+{
+	if (!s->started)
+		return;
+	cholmod_free_sparse(&s->A, &s->cm);
+	cholmod_free_factor(&s->L, &s->cm);
+	cholmod_free_dense(&s->X, &s->cm);
+	cholmod_free_dense(&s->B, &s->cm);
+	cholmod_free_dense(&s->Y, &s->cm);
+	cholmod_free_dense(&s->E, &s->cm);
+	cholmod_finish(&s->cm);
+	free(s->iperm);
+	s->iperm = NULL;
+	s->started = 0;
+}
