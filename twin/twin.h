@@ -105,6 +105,8 @@ struct tc_twin_info {
 	int bonds;		/* interlayer bonds */
 	char effects[256];	/* enabled effects, "alpha_T,film" */
 	char packing[TC_PATH_LEN]; /* DEM: the cache file used */
+	double worst_ratio;	/* DEM: the largest unbalanced-force ratio a step ended with */
+	double max_bond_MPa;	/* DEM: the largest stress an interlayer bond has carried */
 };
 
 void tc_twin_info(const struct tc_twin *tw, struct tc_twin_info *info);

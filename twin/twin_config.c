@@ -449,7 +449,7 @@ int tw_cfg_load(struct tw_cfg *c, const struct tc_config *rig, const struct tc_t
 		"max_dT_C",	"tolerance",	"max_iterations", "threads",
 		"thermal",	"gravel_model", "mould",	"dem",
 		"interlayer",	"effects",	"calibration",	"calibrated",
-		NULL};
+		"composite_zone_mm", "dem_tolerance", "dem_max_iterations", NULL};
 	static const double beam[] = {260, 100, 50}, ref[] = {200, 20, 20};
 	struct tc_cfg_ctx cx;
 	config_t t;
@@ -501,12 +501,17 @@ int tw_cfg_load(struct tw_cfg *c, const struct tc_config *rig, const struct tc_t
 	c->ref_gauge_len = v / 1000;
 	CHK(tc_cfg_number(&cx, tw, "zone_mm", 0, 5, 0.5, 50, "mm", &v));
 	c->zone = v / 1000;
+	CHK(tc_cfg_number(&cx, tw, "composite_zone_mm", 0, 10, 0.5, 50, "mm", &v));
+	c->dem_zone_xy = v / 1000;
 	CHK(tc_cfg_number(&cx, tw, "thermal_dt_s", 0, 30, 0.1, 3600, "s", &c->thermal_dt));
 	CHK(tc_cfg_number(&cx, tw, "step_s", 0, 60, 1, 36000, "s", &c->step_s));
 	CHK(tc_cfg_number(&cx, tw, "max_dT_C", 0, 0.25, 0.001, 50, "°C", &c->max_dT));
 	CHK(tc_cfg_number(&cx, tw, "tolerance", 0, 1e-5, 1e-12, 0.1, "", &c->tol));
 	CHK(tc_cfg_number(&cx, tw, "max_iterations", 0, 400, 1, 1e6, "", &v));
 	c->max_iter = (int)v;
+	CHK(tc_cfg_number(&cx, tw, "dem_tolerance", 0, 2e-3, 1e-9, 0.5, "", &c->dem_tol));
+	CHK(tc_cfg_number(&cx, tw, "dem_max_iterations", 0, 40, 1, 1e6, "", &v));
+	c->dem_max_iter = (int)v;
 	CHK(tc_cfg_number(&cx, tw, "threads", 0, 2, 1, 2, "", &v));
 	c->threads = (int)v;
 	g = group(&cx, tw, "thermal", &rc);
@@ -543,6 +548,7 @@ out:
 	c->g_c = rig->gravel.cohesion_kPa * 1e3;
 	c->g_t = rig->gravel.tension_cutoff_kPa * 1e3;
 	c->alpha0 = mean_free_rows(&rig->mixture);
+	c->lid_stress = rig->mixture.density_kg_m3 * TW_G * c->beam[2];
 	TRY(parse_material_twin(rig, c));
 
 	/* command-line overrides */

@@ -79,7 +79,8 @@ int tw_fd_build(struct tw_fd *fd, const struct tw_fd_params *p)
 {
 	double Lx = p->quarter ? p->L / 2 : p->L, Wy = p->quarter ? p->W / 2 : p->W;
 	double ox = p->quarter ? p->L / 2 : 0, oy = p->quarter ? p->W / 2 : 0;
-	int nx = count_div(Lx, p->h, "the length"), ny = count_div(Wy, p->h, "the width");
+	double hp = p->hxy > 0 ? p->hxy : p->h;
+	int nx = count_div(Lx, hp, "the length"), ny = count_div(Wy, hp, "the width");
 	int nz = count_div(p->H, p->h, "the height"), nzg = 0;
 	struct tw_trip tr = {0};
 	int rc = 0;
@@ -274,7 +275,7 @@ int tw_fd_build(struct tw_fd *fd, const struct tw_fd_params *p)
 	fd->sp.simplicial = fd->nsup > 0;
 	if (rc >= 0)
 		rc = tw_sp_build(&fd->sp, fd->neq, tr.r, tr.c, tr.v, tr.n);
-	if (rc >= 0)
+	if (rc >= 0 && !p->no_factor)
 		rc = tw_sp_factor(&fd->sp);
 	tw_trip_free(&tr);
 	if (rc < 0) {
@@ -337,8 +338,7 @@ void tw_fd_zone_strain(const struct tw_fd *fd, int z, double e[6])
 	}
 }
 
-/* The right-hand side for the current eigenstrains and plastic strains. */
-static void build_rhs(struct tw_fd *fd)
+void tw_fd_rhs(struct tw_fd *fd)
 {
 	memcpy(fd->rhs, fd->fg, (size_t)fd->neq * sizeof(double));
 	for (int n = 0; n < fd->neq; n++)
@@ -457,7 +457,7 @@ int tw_fd_solve(struct tw_fd *fd, double tol, int max_iter)
 	}
 	for (;;) {
 		it++;
-		build_rhs(fd);
+		tw_fd_rhs(fd);
 		rc = tw_sp_solve(&fd->sp, fd->rhs, fd->u);
 		if (rc < 0)
 			break;
@@ -498,7 +498,7 @@ int tw_fd_solve(struct tw_fd *fd, double tol, int max_iter)
 	}
 	if (fd->mc && rc >= 0) {
 		/* the final displacements for the converged plastic strains */
-		build_rhs(fd);
+		tw_fd_rhs(fd);
 		rc = tw_sp_solve(&fd->sp, fd->rhs, fd->u);
 		memcpy(fd->ep_old, fd->ep, (size_t)fd->nzone * 6 * sizeof(double));
 	}

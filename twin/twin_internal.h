@@ -13,6 +13,7 @@
 
 #define TW_G 9.81
 #define TW_MAX_SIEVES 16
+#define TW_GEN_MODULUS 100e6 /* contact modulus a packing is made with, Pa */
 
 /* ---- configuration (twin_config.c) --------------------------------------------------------- */
 
@@ -22,11 +23,14 @@ struct tw_cfg {
 	double beam[3], gravel_h, ref[3], gauge_len, ref_gauge_len;
 	/* numerics */
 	double zone;	     /* m */
+	double dem_zone_xy;  /* m: the DEM composite beam's zones in plan */
 	double thermal_dt;   /* s */
 	double step_s;	     /* mechanics at least this often while temperatures change */
 	double max_dT;	     /* ... and whenever a zone has changed this much, °C */
 	double tol;	     /* equilibrium: unbalanced-force ratio */
 	int max_iter;
+	double dem_tol;	     /* the DEM composite's ratio */
+	int dem_max_iter;
 	int threads;
 	enum tc_gravel_model gravel;
 	/* heat */
@@ -41,6 +45,7 @@ struct tw_cfg {
 	double sieve[TW_MAX_SIEVES], passing[TW_MAX_SIEVES]; /* m, fraction */
 	double kn_ks, friction, damping, contact_modulus; /* -, -, -, Pa */
 	double compaction;	/* Pa */
+	double lid_stress;	/* Pa: the beam's weight on the layer */
 	double dem_density;
 	uint64_t seed;
 	/* interlayer (coarse-grained parallel-bond layer) */
@@ -225,10 +230,12 @@ struct tw_fd {
 struct tw_fd_params {
 	int quarter, support;
 	double L, W, H, Hg, h;	  /* m */
+	double hxy;		  /* > 0: the zones' size in x and y (h stays the height's) */
 	double E_a, nu_a, rho_a;  /* asphalt */
 	double E_g, nu_g, rho_g;  /* continuum gravel (bulk density) */
 	double kn_area, ks_area;  /* interlayer stiffness per area, Pa/m (continuum composite) */
 	int gravel_block;	  /* 1: a continuum gravel block under the beam */
+	int no_factor;		  /* assemble only (the DEM composite solves the whole system) */
 };
 
 int tw_fd_build(struct tw_fd *fd, const struct tw_fd_params *p);
@@ -237,6 +244,8 @@ void tw_fd_free(struct tw_fd *fd);
  * iterations (>= 1) or a negative errno. */
 int tw_fd_solve(struct tw_fd *fd, double tol, int max_iter);
 void tw_fd_reset(struct tw_fd *fd);
+/* fd->rhs := gravity + external forces + the zones' eigenstrain loads. */
+void tw_fd_rhs(struct tw_fd *fd);
 /* Displacement component c at a point (full-specimen coordinates) of block b. */
 double tw_fd_disp(const struct tw_fd *fd, int b, int c, const double x[3]);
 /* Zone mean strain (6). */
@@ -250,70 +259,89 @@ int tw_fd_vtk(const struct tw_fd *fd, const char *path, const double *u0);
 int tw_mc_return(double sig[6], double G, double K, double phi, double c, double t_cut);
 void tw_eig_sym3(const double a[6], double w[3], double v[3][3]);
 
-/* ---- DEM (twin_dem*.c) ---------------------------------------------------------------------- */
+/* ---- DEM (twin_dem.c: the explicit kernel; twin_dem_pack.c: the packing) ------------------ */
 
-struct tw_walls {
-	double lo[3], hi[3]; /* box walls; a wall with lo > hi is absent */
-	int has[6];	     /* -x +x -y +y -z +z */
-	double hi_z_rigid;   /* for the packing: the compaction platen's z */
-};
-
+/*
+ * Spheres with linear contacts (PFC's linear model with the deformability method:
+ * kn = E* π r̄² / (r1 + r2), r̄ = min(r1, r2); ks = kn / κ), Coulomb friction with a tangential
+ * spring history per contact, Cundall's local damping, box walls with friction, gravity, and a
+ * neighbour list with a skin rebuilt from a cell grid (O(N)) when a particle has moved half the
+ * skin. Inertial masses may be scaled (quasi-static cycling); gravity uses the real ones.
+ */
 struct tw_dem {
 	int n;
 	double *x, *v, *f;	/* 3 n */
-	double *w, *tq;		/* angular velocity, torque, 3 n */
-	double *r, *m, *I;	/* radius, mass, moment of inertia */
-	double *x0;		/* reference positions (for displacement output) */
-	double *fix;		/* (unused) */
-	double kn_scale;	/* kn = kn_scale × π r_min² / (r1 + r2) (PFC deformability: E*) */
-	double kn_ks, mu, damp;
-	double mu_wall;
-	double g;		/* gravity, m/s² (along -z) */
+	double *w, *tq;		/* angular velocity, torque: 3 n */
+	double *r, *m, *minv, *Iinv; /* radius, real mass, 1/inertial mass, 1/inertial moment */
+	double E, kn_ks, mu, damp, mu_wall;
+	double g;		/* gravity, m/s² (along -z); 0 off */
 	double dt;
-	/* walls */
+	/* box walls: -x +x -y +y -z +z at lo/hi; wall_on: 1 present */
 	double lo[3], hi[3];
 	int wall_on[6];
-	/* neighbour list (with contact history) */
-	int *nb_start, *nb_j;	/* CSR over i < j */
-	double *nb_ft;		/* tangential spring force, 3 per pair */
+	double wall_force[6];	/* the normal force each wall takes, N */
+	/* neighbour list over pairs i < j (CSR), with the tangential spring force of each */
+	int *nb_start, *nb_j;
+	double *nb_ft;
+	double *nb_kn;		/* normal stiffness of each listed pair */
+	unsigned char *near_wall; /* particle within reach of a wall at the last list build */
 	int nb_n, nb_cap;
-	double *xlist;		/* positions at the last list build */
-	double skin;
+	double *xlist, skin, rmax;
 	int rebuilds;
-	/* wall contact history: 6 per particle */
-	double *wall_ft;	/* 3 × 6 per particle */
-	int nthreads;
-	double *fbuf;		/* per-thread force buffers (3n × 2 arrays per thread) */
+	double *wall_ft;	/* 6 walls × 3 per particle */
 	long steps;
+	/* threads */
+	int nthreads;
+	double *fbuf;		/* per extra thread: force and torque (6 n) */
+	void *pool;
+	/* diagnostics of the last step */
+	double mean_unbal, mean_contact;
+	int ncontacts;
 };
 
-int tw_dem_alloc(struct tw_dem *d, int n);
+int tw_dem_alloc(struct tw_dem *d, int n, int nthreads);
 void tw_dem_free(struct tw_dem *d);
-/* Builds the neighbour list (cells of the largest diameter + skin: O(N)). */
+/* Sets real and (scaled) inertial masses from the radii and density; scale_inertia makes the
+ * smallest particles' critical step apply to all (density scaling), and the time step. */
+void tw_dem_masses(struct tw_dem *d, double density, int scale_inertia);
 int tw_dem_neighbours(struct tw_dem *d);
-/* One explicit step (forces, local damping, velocity Verlet); returns the unbalanced-force
- * ratio (mean unbalanced / mean contact force). */
+/* One explicit cycle; returns the unbalanced-force ratio (mean unbalanced / mean contact). */
 double tw_dem_step(struct tw_dem *d);
 double tw_dem_kinetic(const struct tw_dem *d);
-double tw_dem_critical_dt(const struct tw_dem *d);
-/* Cycles until the ratio is below tol or max cycles; returns the cycles done. */
-long tw_dem_solve(struct tw_dem *d, double tol, long max_cycles);
-double tw_dem_porosity(const struct tw_dem *d);
+/* Cycles until the ratio is below tol (at least min cycles) or max cycles; returns cycles. */
+long tw_dem_cycle(struct tw_dem *d, double tol, long min_cycles, long max_cycles);
+/* Contact stiffnesses of a pair (or a particle and a wall: r2 = 0). */
+void tw_dem_contact_k(const struct tw_dem *d, double r1, double r2, double *kn, double *ks);
 
-/* The compacted packing of the gravel layer, cached. */
+/* The compacted packing of the gravel layer, cached: positions, radii, and the contact forces
+ * it holds (pairs and walls), at rest under gravity in the mould. */
+struct tw_pcontact {
+	int i, j;	  /* j < 0: wall -(j + 1) */
+	double fn;	  /* normal force at rest, N (0 for a near pair) */
+	double gap;	  /* at rest: negative overlap (> 0 a gap), m */
+	double ft[3];	  /* tangential force at rest */
+};
+
 struct tw_packing {
 	int n;
-	double *x, *r; /* 3n, n */
-	double L, W, H;
-	double porosity;
+	double *x, *r;	  /* 3n, n */
+	double L, W, H;	  /* the mould; H the top of the layer (the highest particle) */
+	double porosity;  /* solid volume / (L W H) complement */
+	int nc;
+	struct tw_pcontact *c;
 	char path[TC_PATH_LEN];
 	int from_cache;
+	double gen_wall_s;
 };
 
 int tw_packing_get(const struct tw_cfg *c, double L, double W, double H, struct tw_packing *p);
 void tw_packing_free(struct tw_packing *p);
-/* Radii with the gradation: a solid volume of (1 - porosity) L W H. */
+/* Radii with the gradation for a solid volume; deterministic in seed. */
 int tw_gradation_radii(const struct tw_cfg *c, double volume, uint64_t seed, double **r, int *n);
+/* Generates a packing in a box (no cache): radius expansion to the porosity, friction on,
+ * compaction by a platen at the compaction stress, unloading, settling under gravity. */
+int tw_packing_generate(const struct tw_cfg *c, double L, double W, double H, double porosity,
+			struct tw_packing *p, FILE *log);
 
 /* ---- specimens and the model (twin_model.c, twin_beam.c, twin_composite.c) ----------------- */
 

@@ -20,6 +20,11 @@ struct tw_mech {
 	double t_last;
 };
 
+static struct tw_fd *mech_fd(const struct tw_specimen *sp)
+{
+	return sp->mech->dem ? tw_demc_fd(sp->mech->dem) : &sp->mech->fd;
+}
+
 double tw_zone_T(const struct tw_specimen *sp, double x, double y, double z)
 {
 	const struct tw_thermal *th = &sp->th;
@@ -67,13 +72,13 @@ void tw_mech_gauges(const struct tw_specimen *sp, double *out)
 					      : sp->model->cfg.gauge_len;
 
 	for (int i = 0; i < sp->ng; i++)
-		out[i] = gauge_strain(sp, &me->fd, sp->g[i].depth, len) * 1e6 - me->g0[i];
+		out[i] = gauge_strain(sp, mech_fd(sp), sp->g[i].depth, len) * 1e6 - me->g0[i];
 }
 
 /* Eigenstrains of the zones from the current temperatures. */
 static void zone_eigenstrains(struct tw_specimen *sp)
 {
-	struct tw_fd *fd = &sp->mech->fd;
+	struct tw_fd *fd = mech_fd(sp);
 	const struct tw_model *m = sp->model;
 
 	for (int z = 0; z < fd->nzone; z++) {
@@ -90,7 +95,7 @@ static void zone_eigenstrains(struct tw_specimen *sp)
 static void stress_updates(struct tw_specimen *sp, double t, double dt)
 {
 	struct tw_mech *me = sp->mech;
-	struct tw_fd *fd = &me->fd;
+	struct tw_fd *fd = mech_fd(sp);
 	const struct tw_model *m = sp->model;
 	int off = 0;
 
@@ -194,11 +199,6 @@ int tw_mech_create(struct tw_specimen *sp)
 		return tc_err(-ENOMEM, "twin: out of memory");
 	tw_mech_reset(sp);
 	return sp->rc;
-}
-
-static struct tw_fd *mech_fd(struct tw_specimen *sp)
-{
-	return sp->mech->dem ? tw_demc_fd(sp->mech->dem) : &sp->mech->fd;
 }
 
 void tw_mech_reset(struct tw_specimen *sp)

@@ -105,6 +105,11 @@ int tw_sp_build(struct tw_sparse *s, int n, const int *r, const int *c, const do
 	s->L = cholmod_analyze(s->A, &s->cm);
 	if (!s->L)
 		return tc_err(-ENOMEM, "twin: cannot analyse a %d-equation system", n);
+	if (getenv("TCRIG_TWIN_DEBUG"))
+		fprintf(stderr, "twin: sparse system: %d equations, %zu entries, factor %.0f entries, "
+				"%.2g flops, ordering %d\n",
+			n, (size_t)cholmod_nnz(s->A, &s->cm), s->cm.lnz, s->cm.fl,
+			s->cm.selected);
 	return 0;
 }
 

@@ -1,0 +1,84 @@
+/*
+ * bench_twin_dem.c - the DEM kernel's speed: particle-steps per second per core on a dense
+ * packing of 20 000 spheres (radii 1.5-2.5 mm, frictional linear contacts with history, local
+ * damping, gravity, a walled box), on one thread and on two. Prints figures; never fails on
+ * time.
+ */
+#include "../twin/twin_internal.h"
+
+#include <gsl/gsl_rng.h>
+#include <stdlib.h>
+#include <string.h>
+
+static int make_packing(struct tw_dem *d, int n, int threads)
+{
+	gsl_rng *rng = gsl_rng_alloc(gsl_rng_mt19937);
+	double vs = 0, side;
+	int rc = tw_dem_alloc(d, n, threads);
+
+	if (rc < 0)
+		return rc;
+	gsl_rng_set(rng, 5);
+	for (int i = 0; i < n; i++) {
+		d->r[i] = 1.5e-3 + 1.0e-3 * gsl_rng_uniform(rng);
+		vs += 4.0 / 3 * M_PI * d->r[i] * d->r[i] * d->r[i];
+	}
+	side = cbrt(vs / 0.62); /* a cube at a solid fraction of 0.62: dense */
+	for (int k = 0; k < 3; k++) {
+		d->lo[k] = 0;
+		d->hi[k] = side;
+		d->wall_on[2 * k] = d->wall_on[2 * k + 1] = 1;
+	}
+	/* on a lattice at 0.8 of their size, then grown to full size without friction */
+	{
+		int m = (int)ceil(cbrt((double)n));
+		double a = side / m;
+		for (int i = 0; i < n; i++) {
+			d->x[3 * i] = (i % m + 0.5) * a;
+			d->x[3 * i + 1] = ((i / m) % m + 0.5) * a;
+			d->x[3 * i + 2] = (i / (m * m) + 0.5) * a;
+		}
+	}
+	d->E = 100e6;
+	d->kn_ks = 1.4;
+	d->damp = 0.7;
+	tw_dem_masses(d, 2600, 1);
+	d->skin = 0.3e-3;
+	tw_dem_cycle(d, 1e-3, 2000, 6000);
+	d->mu = 0.45;
+	d->mu_wall = 0.45;
+	d->g = 9.81;
+	tw_dem_cycle(d, 1e-4, 2000, 4000);
+	gsl_rng_free(rng);
+	return 0;
+}
+
+int main(void)
+{
+	const int n = 20000;
+	struct tw_dem d;
+
+	for (int threads = 1; threads <= 2; threads++) {
+		long steps = 3000;
+		double w0, w, contacts;
+		int reb;
+
+		if (make_packing(&d, n, threads) < 0) {
+			fprintf(stderr, "bench_twin_dem: %s\n", tc_err_msg());
+			return 1;
+		}
+		reb = d.rebuilds;
+		w0 = tc_wall_now();
+		for (long k = 0; k < steps; k++)
+			tw_dem_step(&d);
+		w = tc_wall_now() - w0;
+		contacts = (double)d.ncontacts / n;
+		printf("DEM kernel: %d spheres (dense, %.1f contacts each), %d thread%s: %.2f M "
+		       "particle-steps/s in all, %.2f M per core (%ld steps in %.2f s, %d list "
+		       "rebuilds)\n",
+		       n, 2 * contacts, threads, threads > 1 ? "s" : "", n * steps / w / 1e6,
+		       n * steps / w / 1e6 / threads, steps, w, d.rebuilds - reb);
+		tw_dem_free(&d);
+	}
+	return 0;
+}
