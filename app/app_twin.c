@@ -20,6 +20,7 @@ static void usage(FILE *f)
 		   "                  [--vtk DIR] [--zone MM] [--size-cut MM] [--cache DIR]\n"
 		   "       tcrig twin --calibrate [-c twin.conf] [--gravel G]\n"
 		   "       tcrig twin --triaxial [--json]\n"
+		   "       tcrig twin --fit-alpha [--mixture M]\n"
 		   "       tcrig twin --effects-list\n\n"
 		   "Runs the twin along the test program (the setpoint as the air) and prints α of\n"
 		   "every gauge and R at the end of the final hold, beside RIG.md's Table 3.\n"
@@ -30,13 +31,15 @@ static void usage(FILE *f)
 		   "  --vtk DIR       ParaView files every 30 min of the program (DIR/twin.pvd)\n"
 		   "  --calibrate     fit twin.calibration.params to the SMA13 composite rows and\n"
 		   "                  write them to the twin's configuration file\n"
-		   "  --triaxial      triaxial test of the DEM packing at 27.6, 68.9, 103.4 kPa\n");
+		   "  --triaxial      triaxial test of the DEM packing at 27.6, 68.9, 103.4 kPa\n"
+		   "  --fit-alpha     fit alpha_T to the mixture's free rows and write them to its\n"
+		   "                  material file (material.twin.alpha_T)\n");
 }
 
 struct twin_args {
 	const char *rig, *mixture, *vtk;
 	double final_C;
-	int json, calibrate, triaxial, list;
+	int json, calibrate, triaxial, list, fit_alpha;
 	struct tc_twin_opts o;
 };
 
@@ -50,6 +53,7 @@ static int parse_args(int argc, char **argv, struct twin_args *a)
 		{"size-cut", required_argument, NULL, 's'}, {"cache", required_argument, NULL, 'C'},
 		{"calibrate", no_argument, NULL, 'K'},	   {"triaxial", no_argument, NULL, 'T'},
 		{"effects-list", no_argument, NULL, 'L'},  {"quiet", no_argument, NULL, 'q'},
+		{"fit-alpha", no_argument, NULL, 'A'},
 		{"help", no_argument, NULL, 'h'},	   {NULL, 0, NULL, 0}};
 	int c;
 	char *end;
@@ -110,6 +114,9 @@ static int parse_args(int argc, char **argv, struct twin_args *a)
 			break;
 		case 'L':
 			a->list = 1;
+			break;
+		case 'A':
+			a->fit_alpha = 1;
 			break;
 		case 'q':
 			a->o.quiet = 1;
@@ -298,6 +305,86 @@ static int cmd_calibrate(const struct tc_config *cfg, struct twin_args *a)
 	return 0;
 }
 
+/* Writes the fitted alpha_T into the material file between markers (replacing an earlier
+ * fit), inside its material group. */
+static int write_alpha(const char *path, const double *p, const struct tc_effect_ops *ops)
+{
+	static const char *const begin = "  # --- alpha_T fitted by `tcrig twin --fit-alpha`";
+	static const char *const end = "  # --- end alpha_T ---\n";
+	FILE *f = fopen(path, "r");
+	char *text, *b, *e, *close, tmp[TC_PATH_LEN * 2 + 8];
+	long len;
+
+	if (!f)
+		return tc_err(-errno, "%s: cannot read: %s", path, strerror(errno));
+	fseek(f, 0, SEEK_END);
+	len = ftell(f);
+	fseek(f, 0, SEEK_SET);
+	text = calloc((size_t)len + 1, 1);
+	if (!text || fread(text, 1, (size_t)len, f) != (size_t)len) {
+		fclose(f);
+		free(text);
+		return tc_err(-EIO, "%s: cannot read", path);
+	}
+	fclose(f);
+	b = strstr(text, begin);
+	e = b ? strstr(b, end) : NULL;
+	close = strrchr(text, '}');
+	if (!close) {
+		free(text);
+		return tc_err(-EINVAL, "%s: no material group to add to", path);
+	}
+	snprintf(tmp, sizeof(tmp), "%s.tmp", path);
+	f = fopen(tmp, "w");
+	if (!f) {
+		free(text);
+		return tc_err(-errno, "%s: cannot write: %s", tmp, strerror(errno));
+	}
+	if (b && e) {
+		fwrite(text, 1, (size_t)(b - text), f);
+	} else {
+		/* before the closing brace of the material group */
+		while (close > text && close[-1] != '\n')
+			close--;
+		fwrite(text, 1, (size_t)(close - text), f);
+	}
+	fprintf(f, "%s (RIG.md's free rows; do not edit by hand) ---\n", begin);
+	fprintf(f, "  twin = {\n    alpha_T = {\n");
+	for (int i = 0; i < ops->nparam; i++)
+		fprintf(f, "      %-15s = %9.4f;   # %s, %s\n", ops->param[i].name, p[i],
+			ops->param[i].unit, ops->param[i].what);
+	fprintf(f, "    };\n  };\n%s", end);
+	if (b && e)
+		fputs(e + strlen(end), f);
+	else
+		fputs(close, f);
+	free(text);
+	if (fclose(f) != 0 || rename(tmp, path) < 0)
+		return tc_err(-EIO, "%s: cannot write", path);
+	return 0;
+}
+
+static int cmd_fit_alpha(const struct tc_config *cfg, const char *mixture)
+{
+	const struct tc_effect_ops *ops = tc_effect_find("alpha_T");
+	double p[6], worst;
+	char path[TC_PATH_LEN * 2];
+	int rc = ops ? tc_twin_fit_alpha(cfg, p, &worst) : -ENOENT;
+
+	if (rc < 0)
+		return rc;
+	snprintf(path, sizeof(path), "%s/materials/%s.conf", cfg->dir,
+		 mixture ? mixture : cfg->mixture.name);
+	rc = write_alpha(path, p, ops);
+	if (rc < 0)
+		return rc;
+	printf("alpha_T for %s (largest misfit to the free rows %.2f %%), written to %s:\n",
+	       cfg->mixture.name, 100 * worst, path);
+	for (int i = 0; i < ops->nparam; i++)
+		printf("  %-15s %9.4f %s\n", ops->param[i].name, p[i], ops->param[i].unit);
+	return 0;
+}
+
 static int cmd_triaxial(const struct tc_config *cfg, struct twin_args *a)
 {
 	struct tc_triaxial_result r;
@@ -369,7 +456,9 @@ int tc_cmd_twin(int argc, char **argv)
 		rc = tc_config_set_mixture(&cfg, a.mixture);
 	if (rc >= 0 && isfinite(a.final_C))
 		rc = tc_config_set_final(&cfg, a.final_C);
-	if (rc >= 0 && a.calibrate)
+	if (rc >= 0 && a.fit_alpha)
+		rc = cmd_fit_alpha(&cfg, a.mixture);
+	else if (rc >= 0 && a.calibrate)
 		rc = cmd_calibrate(&cfg, &a);
 	else if (rc >= 0 && a.triaxial)
 		rc = cmd_triaxial(&cfg, &a);

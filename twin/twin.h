@@ -43,6 +43,11 @@ struct tc_twin_opts {
 	const char *cache_dir; /* NULL: $TCRIG_CACHE, else $XDG_CACHE_HOME/tcrig, ~/.cache/tcrig */
 	int threads;	     /* worker threads (0: the config's) */
 	int quiet;	     /* no progress messages on stderr */
+	/* calibration parameters set programmatically ("dem.contact_modulus_MPa", value in the
+	 * config's units), after the config's own and its calibrated block */
+	int nset;
+	const char *set_name[4];
+	double set_value[4];
 };
 
 void tc_twin_opts_init(struct tc_twin_opts *o);
@@ -141,6 +146,11 @@ int tc_twin_calibrate(const struct tc_config *rig, const struct tc_twin_opts *o,
 		      struct tc_calib_result *res, FILE *log);
 /* Writes the calibrated values into twin.conf's calibrated block. */
 int tc_twin_calibration_write(const char *twin_conf, const struct tc_calib_result *res);
+
+/* Fits alpha_T's six parameters to the mixture's free-beam rows (RIG.md Table 3): the free
+ * beam at a uniform temperature at the end of the final hold reads ε_th(T_f, d) at each gauge.
+ * Returns the largest relative misfit. */
+int tc_twin_fit_alpha(const struct tc_config *rig, double p[6], double *worst);
 
 struct tc_triaxial_result {
 	int n;

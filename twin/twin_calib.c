@@ -1,5 +1,354 @@
-/* placeholder during development */
+/*
+ * twin_calib.c - fitting the twin to the lab, with GSL's nonlinear least squares
+ * (gsl_multifit_nlinear, trust region, finite-difference Jacobian):
+ *  - alpha_T to a mixture's free-beam rows (tcrig twin --fit-alpha): six parameters, six
+ *    values, from the closed form of the free beam at the end of the hold;
+ *  - the gravel and interlayer (tcrig twin --calibrate): at most three parameters, chosen in
+ *    twin.conf, to the SMA13 composite rows (six α and three R), each evaluation three whole
+ *    programs (to 0, −10 and −20 °C). The calibrated values go back to twin.conf's calibrated
+ *    block; the other mixtures' composites are then predictions.
+ * The calibration also reports the part of R that the gravel's thermal lag makes alone (the
+ * composite's beam on a frictionless base, warmed and cooled through its gravel): the rest is
+ * the gravel's mechanical restraint.
+ */
 #include "twin_internal.h"
-int tc_twin_calibrate(const struct tc_config *rig, const struct tc_twin_opts *o, struct tc_calib_result *res, FILE *log) { (void)rig; (void)o; (void)res; (void)log; return tc_err(-ENOSYS, "not yet"); }
-int tc_twin_calibration_write(const char *p, const struct tc_calib_result *res) { (void)p; (void)res; return -ENOSYS; }
-int tc_twin_triaxial(const struct tc_config *rig, const struct tc_twin_opts *o, struct tc_triaxial_result *res, FILE *log) { (void)rig; (void)o; (void)res; (void)log; return tc_err(-ENOSYS, "not yet"); }
+
+#include <gsl/gsl_blas.h>
+#include <gsl/gsl_multifit_nlinear.h>
+#include <gsl/gsl_vector.h>
+#include <stdlib.h>
+#include <string.h>
+
+/* ---- alpha_T to the free rows -------------------------------------------------------------- */
+
+struct alpha_fit {
+	const struct tc_effect_ops *ops;
+	const struct tc_reference_alpha *ref;
+	double T0;
+};
+
+/* p (unconstrained) -> alpha_T's parameters: the width through exp */
+static void alpha_params(const gsl_vector *x, double p[6])
+{
+	for (int i = 0; i < 6; i++)
+		p[i] = gsl_vector_get(x, (size_t)i);
+	p[1] = 0.2 + exp(p[1]);
+}
+
+static int alpha_f(const gsl_vector *x, void *data, gsl_vector *f)
+{
+	const struct alpha_fit *a = data;
+	double p[6];
+
+	alpha_params(x, p);
+	for (int k = 0; k < TC_N_INTERVALS; k++) {
+		double Tf = a->ref->final_C[k];
+		for (int g = 0; g < 2; g++) {
+			double d = g ? 0.6 : 0.2, meas = g ? a->ref->free_3_5[k] : a->ref->free_1_5[k];
+			double e = a->ops->thermal_strain(p, Tf, a->T0, d, 0);
+			double model = e / (Tf - a->T0);
+
+			gsl_vector_set(f, (size_t)(2 * k + g), (model - meas) / meas);
+		}
+	}
+	return GSL_SUCCESS;
+}
+
+int tc_twin_fit_alpha(const struct tc_config *rig, double out[6], double *worst)
+{
+	const struct tc_reference_alpha *r = &rig->mixture.ref;
+	struct alpha_fit a = {tc_effect_find("alpha_T"), r, rig->program.initial_C};
+	const gsl_multifit_nlinear_type *T = gsl_multifit_nlinear_trust;
+	gsl_multifit_nlinear_parameters fp = gsl_multifit_nlinear_default_parameters();
+	gsl_multifit_nlinear_fdf fdf = {0};
+	double best = INFINITY, bestp[6] = {0};
+
+	if (!a.ops || !a.ops->thermal_strain)
+		return tc_err(-ENOENT, "alpha_T is not in this build");
+	for (int k = 0; k < TC_N_INTERVALS; k++)
+		if (!isfinite(r->free_1_5[k]) || !isfinite(r->free_3_5[k]))
+			return tc_err(-EINVAL, "material %s: the fit needs both free rows at all three "
+					       "intervals",
+				      rig->mixture.name);
+	fdf.f = alpha_f;
+	fdf.n = 6;
+	fdf.p = 6;
+	fdf.params = &a;
+	/* a few starting glass transitions: the fit is local */
+	for (int start = 0; start < 7; start++) {
+		double Tg0 = 5 - 5 * start;
+		gsl_multifit_nlinear_workspace *w = gsl_multifit_nlinear_alloc(T, &fp, 6, 6);
+		gsl_vector *x = gsl_vector_alloc(6);
+		double tan_last = (r->free_1_5[2] * 30 - r->free_1_5[1] * 20) / 10;
+		double tan_last3 = (r->free_3_5[2] * 30 - r->free_3_5[1] * 20) / 10;
+		double p[6], chi;
+		int info;
+
+		/* α_l at the top/bottom from 1/5 and 3/5 linearly */
+		gsl_vector_set(x, 0, Tg0);
+		gsl_vector_set(x, 1, log(3.0));
+		gsl_vector_set(x, 2, r->free_1_5[0] + (r->free_1_5[0] - r->free_3_5[0]) / 2);
+		gsl_vector_set(x, 3, r->free_1_5[0] - 2 * (r->free_1_5[0] - r->free_3_5[0]));
+		gsl_vector_set(x, 4, tan_last + (tan_last - tan_last3) / 2);
+		gsl_vector_set(x, 5, tan_last - 2 * (tan_last - tan_last3));
+		gsl_multifit_nlinear_init(x, &fdf, w);
+		gsl_multifit_nlinear_driver(200, 1e-12, 1e-12, 1e-12, NULL, NULL, &info, w);
+		alpha_params(gsl_multifit_nlinear_position(w), p);
+		chi = 0;
+		for (int i = 0; i < 6; i++) {
+			double v = fabs(gsl_vector_get(gsl_multifit_nlinear_residual(w), (size_t)i));
+			if (v > chi)
+				chi = v;
+		}
+		if (chi < best && p[0] > -60 && p[0] < 40 && p[1] <= 40) {
+			int ok = 1;
+			for (int i = 2; i < 6; i++)
+				ok &= p[i] >= 0 && p[i] <= 300;
+			if (ok) {
+				best = chi;
+				memcpy(bestp, p, sizeof(bestp));
+			}
+		}
+		gsl_vector_free(x);
+		gsl_multifit_nlinear_free(w);
+	}
+	if (!isfinite(best))
+		return tc_err(-EDOM, "alpha_T: no fit within the parameters' bounds");
+	memcpy(out, bestp, sizeof(bestp));
+	*worst = best;
+	return 0;
+}
+
+/* ---- the gravel and interlayer to the SMA13 composite -------------------------------------- */
+
+struct calib {
+	const struct tc_config *rig;
+	const struct tc_twin_opts *o;
+	struct tc_calib_result *res;
+	FILE *log;
+	double alpha[3][2], R[3];
+	int runs;
+};
+
+/* Runs the three programs with the parameters v (config units); α and R per interval. */
+static int run_three(struct calib *cb, const double *v, const char *gravel, double alpha[3][2],
+		     double R[3])
+{
+	for (int k = 0; k < TC_N_INTERVALS; k++) {
+		struct tc_config cfg;
+		struct tc_twin_opts o = *cb->o;
+		struct tc_twin *tw = NULL;
+		struct tc_twin_result res;
+		double *t = NULL, *air = NULL;
+		size_t n;
+		int rc = tc_config_load_text(&cfg, cb->rig->text, cb->rig->path);
+
+		if (rc < 0)
+			return rc;
+		tc_strlcpy(cfg.dir, cb->rig->dir, sizeof(cfg.dir));
+		rc = tc_config_set_final(&cfg, cb->rig->mixture.ref.final_C[k]);
+		o.nset = cb->res->nparam;
+		for (int i = 0; i < o.nset; i++) {
+			o.set_name[i] = cb->res->name[i];
+			o.set_value[i] = v[i];
+		}
+		o.quiet = 1;
+		if (gravel)
+			o.gravel = gravel;
+		if (rc >= 0)
+			rc = tc_twin_create(&tw, &cfg, &o);
+		if (rc >= 0)
+			rc = tc_twin_program_history(&cfg, &t, &air, &n);
+		if (rc >= 0)
+			rc = tc_twin_run(tw, t, air, n, NULL, &res);
+		if (rc >= 0) {
+			for (int i = 0; i < res.nstrain; i++) {
+				const struct tc_channel_cfg *ch = &cfg.ch[res.strain_idx[i]];
+				if (strcmp(ch->specimen, "composite") == 0)
+					alpha[k][ch->depth_frac < 0.4 ? 0 : 1] = res.alpha[i];
+			}
+			R[k] = res.R;
+		}
+		free(t);
+		free(air);
+		tc_twin_destroy(tw);
+		tc_config_free(&cfg);
+		cb->runs++;
+		if (rc < 0)
+			return rc;
+	}
+	return 0;
+}
+
+static int calib_f(const gsl_vector *x, void *data, gsl_vector *f)
+{
+	struct calib *cb = data;
+	const struct tc_reference_alpha *r = &cb->rig->mixture.ref;
+	double v[3], alpha[3][2], R[3];
+	int rc;
+
+	for (int i = 0; i < cb->res->nparam; i++) {
+		double lo = cb->res->lo[i], hi = cb->res->hi[i];
+		/* bounded: v = lo + (hi - lo) (1 + sin x) / 2 */
+		v[i] = lo + (hi - lo) * (1 + sin(gsl_vector_get(x, (size_t)i))) / 2;
+	}
+	rc = run_three(cb, v, NULL, alpha, R);
+	if (rc < 0)
+		return GSL_EBADFUNC;
+	for (int k = 0; k < 3; k++) {
+		gsl_vector_set(f, (size_t)(3 * k), (alpha[k][0] - r->composite_1_5[k]) /
+							    r->composite_1_5[k]);
+		gsl_vector_set(f, (size_t)(3 * k + 1), (alpha[k][1] - r->composite_3_5[k]) /
+								r->composite_3_5[k]);
+		/* R within 0.02 weighs as α within 3 % */
+		gsl_vector_set(f, (size_t)(3 * k + 2), (R[k] - r->R[k]) * 0.03 / 0.02);
+	}
+	if (cb->log) {
+		fprintf(cb->log, "tcrig: twin: calibration run %d:", cb->runs / 3);
+		for (int i = 0; i < cb->res->nparam; i++)
+			fprintf(cb->log, " %s = %.4g", cb->res->name[i], v[i]);
+		fprintf(cb->log, " -> R %.3f %.3f %.3f\n", R[0], R[1], R[2]);
+	}
+	memcpy(cb->alpha, alpha, sizeof(alpha));
+	memcpy(cb->R, R, sizeof(R));
+	return GSL_SUCCESS;
+}
+
+int tc_twin_calibrate(const struct tc_config *rig, const struct tc_twin_opts *o,
+		      struct tc_calib_result *res, FILE *log)
+{
+	const struct tc_reference_alpha *r = &rig->mixture.ref;
+	struct tw_cfg c;
+	struct calib cb = {rig, o, res, log, {{0}}, {0}, 0};
+	double w0 = tc_wall_now(), v[3];
+	int rc = tw_cfg_load(&c, rig, o);
+
+	memset(res, 0, sizeof(*res));
+	if (rc < 0)
+		return rc;
+	for (int k = 0; k < 3; k++)
+		if (!isfinite(r->composite_1_5[k]) || !isfinite(r->composite_3_5[k]) ||
+		    !isfinite(r->R[k]))
+			return tc_err(-EINVAL, "--calibrate: mixture %s has no composite rows to "
+					       "calibrate on (RIG.md gives them for SMA13)",
+				      rig->mixture.name);
+	if (c.ncal == 0)
+		return tc_err(-EINVAL, "%s: twin.calibration.params names no parameter", c.path);
+	res->nparam = c.ncal;
+	for (int i = 0; i < c.ncal; i++) {
+		double *a, sc;
+
+		tc_strlcpy(res->name[i], c.cal[i], sizeof(res->name[i]));
+		tw_cfg_param(&c, c.cal[i], &a, &sc, &res->lo[i], &res->hi[i]);
+		v[i] = *a / sc;
+	}
+	{
+		const gsl_multifit_nlinear_type *T = gsl_multifit_nlinear_trust;
+		gsl_multifit_nlinear_parameters fp = gsl_multifit_nlinear_default_parameters();
+		gsl_multifit_nlinear_fdf fdf = {0};
+		gsl_multifit_nlinear_workspace *w;
+		gsl_vector *x = gsl_vector_alloc((size_t)res->nparam);
+		int info;
+
+		fdf.f = calib_f;
+		fdf.n = 9;
+		fdf.p = (size_t)res->nparam;
+		fdf.params = &cb;
+		fp.h_df = 1e-2; /* finite differences on the bounded parameters */
+		w = gsl_multifit_nlinear_alloc(T, &fp, 9, (size_t)res->nparam);
+		for (int i = 0; i < res->nparam; i++) {
+			double s = 2 * (v[i] - res->lo[i]) / (res->hi[i] - res->lo[i]) - 1;
+			if (s > 0.999)
+				s = 0.999;
+			if (s < -0.999)
+				s = -0.999;
+			gsl_vector_set(x, (size_t)i, asin(s));
+		}
+		gsl_multifit_nlinear_init(x, &fdf, w);
+		rc = gsl_multifit_nlinear_driver(12, 1e-4, 1e-4, 1e-6, NULL, NULL, &info, w);
+		for (int i = 0; i < res->nparam; i++) {
+			double xi = gsl_vector_get(gsl_multifit_nlinear_position(w), (size_t)i);
+			res->value[i] = res->lo[i] + (res->hi[i] - res->lo[i]) * (1 + sin(xi)) / 2;
+		}
+		gsl_vector_free(x);
+		gsl_multifit_nlinear_free(w);
+		if (rc != GSL_SUCCESS && rc != GSL_EMAXITER && rc != GSL_ENOPROG)
+			return tc_err(-EDOM, "--calibrate: the fit failed (%s)", gsl_strerror(rc));
+	}
+	/* the final point, and the thermal part of R */
+	rc = run_three(&cb, res->value, NULL, cb.alpha, cb.R);
+	if (rc < 0)
+		return rc;
+	for (int k = 0; k < 3; k++) {
+		res->alpha_meas[2 * k] = r->composite_1_5[k];
+		res->alpha_meas[2 * k + 1] = r->composite_3_5[k];
+		res->alpha_model[2 * k] = cb.alpha[k][0];
+		res->alpha_model[2 * k + 1] = cb.alpha[k][1];
+		res->R_meas[k] = r->R[k];
+		res->R_model[k] = cb.R[k];
+	}
+	{
+		double alpha[3][2], R[3];
+		rc = run_three(&cb, res->value, "none", alpha, R);
+		if (rc < 0)
+			return rc;
+		memcpy(res->R_thermal, R, sizeof(R));
+	}
+	res->runs = cb.runs;
+	res->wall_s = tc_wall_now() - w0;
+	return 0;
+}
+
+int tc_twin_calibration_write(const char *path, const struct tc_calib_result *res)
+{
+	static const char *const begin = "  # --- calibrated (written by `tcrig twin --calibrate`";
+	static const char *const end = "  # --- end calibrated ---";
+	FILE *f = fopen(path, "r");
+	char *text = NULL, *b, *e, tmp[TC_PATH_LEN * 2];
+	long len;
+	int rc = 0;
+
+	if (!f)
+		return tc_err(-errno, "%s: cannot read: %s", path, strerror(errno));
+	fseek(f, 0, SEEK_END);
+	len = ftell(f);
+	fseek(f, 0, SEEK_SET);
+	text = malloc((size_t)len + 1);
+	if (!text || fread(text, 1, (size_t)len, f) != (size_t)len) {
+		fclose(f);
+		free(text);
+		return tc_err(-EIO, "%s: cannot read", path);
+	}
+	fclose(f);
+	text[len] = '\0';
+	b = strstr(text, begin);
+	e = b ? strstr(b, end) : NULL;
+	if (!b || !e) {
+		free(text);
+		return tc_err(-EINVAL, "%s: no calibrated block (the lines \"%s ...\" and \"%s\")",
+			      path, begin, end);
+	}
+	snprintf(tmp, sizeof(tmp), "%s.tmp", path);
+	f = fopen(tmp, "w");
+	if (!f) {
+		free(text);
+		return tc_err(-errno, "%s: cannot write: %s", tmp, strerror(errno));
+	}
+	fwrite(text, 1, (size_t)(b - text), f);
+	fprintf(f, "%s; do not edit by hand) ---\n  calibrated = {\n", begin);
+	for (int i = 0; i < res->nparam; i++) {
+		char name[64], *dot;
+
+		tc_strlcpy(name, res->name[i], sizeof(name));
+		dot = strchr(name, '.');
+		if (dot)
+			*dot = '_';
+		fprintf(f, "    %s = %.6g;\n", name, res->value[i]);
+	}
+	fprintf(f, "  };\n");
+	fputs(e, f);
+	if (fclose(f) != 0 || rename(tmp, path) < 0)
+		rc = tc_err(-EIO, "%s: cannot write", path);
+	free(text);
+	return rc;
+}

@@ -16,11 +16,11 @@
 			return rc_;                                                                \
 	} while (0)
 
-static const char *const gravel_names[] = {"dem", "linear", "mc", NULL};
+static const char *const gravel_names[] = {"dem", "linear", "mc", "none", NULL};
 
 const char *tc_gravel_name(enum tc_gravel_model g)
 {
-	return g <= TC_GRAVEL_MC ? gravel_names[g] : "none";
+	return g <= TC_GRAVEL_NONE ? gravel_names[g] : "?";
 }
 
 int tc_gravel_parse(const char *s, enum tc_gravel_model *g)
@@ -30,7 +30,7 @@ int tc_gravel_parse(const char *s, enum tc_gravel_model *g)
 			*g = (enum tc_gravel_model)i;
 			return 0;
 		}
-	return tc_err(-EINVAL, "--gravel %s: expected dem, linear or mc", s);
+	return tc_err(-EINVAL, "--gravel %s: expected dem, linear, mc or none (heat only)", s);
 }
 
 void tc_twin_opts_init(struct tc_twin_opts *o)
@@ -571,6 +571,15 @@ out:
 		}
 		if (o->threads > 0)
 			c->threads = o->threads > 2 ? 2 : o->threads;
+		for (int i = 0; i < o->nset && i < 4; i++) {
+			double *a, sc, lo, hi;
+
+			TRY(tw_cfg_param(c, o->set_name[i], &a, &sc, &lo, &hi));
+			if (!(o->set_value[i] >= lo && o->set_value[i] <= hi))
+				return tc_err(-EINVAL, "%s = %g: expected [%g, %g]", o->set_name[i],
+					      o->set_value[i], lo, hi);
+			*a = o->set_value[i] * sc;
+		}
 		c->quiet = o->quiet;
 	}
 	if (o && o->cache_dir)

@@ -167,13 +167,23 @@ int tw_mech_create(struct tw_specimen *sp)
 			return rc;
 		}
 	} else {
-		p.support = sp->kind != TW_COMPOSITE;
-		p.gravel_block = sp->kind == TW_COMPOSITE;
+		int none = sp->kind == TW_COMPOSITE && c->gravel == TC_GRAVEL_NONE;
+
+		p.support = sp->kind != TW_COMPOSITE || none;
+		p.gravel_block = sp->kind == TW_COMPOSITE && !none;
 		rc = tw_fd_build(&me->fd, &p);
 		if (rc < 0) {
 			free(me);
 			sp->mech = NULL;
 			return rc;
+		}
+		if (none) {
+			/* gravel "none": the composite's beam on a frictionless base, warmed and
+			 * cooled through its gravel (the thermal part of R alone) */
+			me->fd.Hg = sp->Hg;
+			me->fd.blk[0].origin[2] = sp->Hg;
+			for (int z = 0; z < me->fd.nzone; z++)
+				me->fd.zc[3 * z + 2] += sp->Hg;
 		}
 		if (sp->kind == TW_COMPOSITE && c->gravel == TC_GRAVEL_MC) {
 			double E = c->g_E, nu = c->g_nu;
