@@ -122,6 +122,7 @@ struct tc_run_opts {
 	int no_chamber;		/* a recording is replayed: there is no chamber to drive */
 	int with_raw;		/* keep the bus frames in /raw */
 	int quiet;		/* no progress line, no phase lines */
+	const char *control;	/* tcrig run's control socket (NULL: OUT.ctl, "none": none) */
 };
 
 struct tc_chamber_reading;
@@ -150,10 +151,18 @@ int tc_run_control(struct tc_run *r, enum tc_control_action a, const char *text)
 void tc_run_set_ramp_hold(struct tc_run *r, int hold);
 /* Records an event from an attached part (and shows it). */
 void tc_run_event(struct tc_run *r, const struct tc_event *ev);
+/* Records the twin's prediction for the scan at t (/twin): µε per strain channel and °C per
+ * temperature channel, each in /acq/channels order. */
+void tc_run_append_twin(struct tc_run *r, double t, const double *strain,
+			const double *temperature);
 /* Runs the test to its end; prints the summary. Returns 0, or 1 if interrupted or aborted, or
  * a negative errno on failure (message in tc_err_msg()). */
 int tc_run_execute(struct tc_run *r);
 void tc_run_destroy(struct tc_run *r);
+
+/* Listens for operator actions on a Unix socket at path (app_control.c); `tcrig control` is its
+ * client. The socket is removed when the run ends. */
+int tc_control_listen(struct tc_run *r, const char *path);
 
 /* ---- commands ----------------------------------------------------------------------------- */
 
@@ -162,6 +171,9 @@ const char *tc_default_config(void);
 
 int tc_cmd_run(int argc, char **argv);
 int tc_cmd_export(int argc, char **argv);
+int tc_cmd_control(int argc, char **argv);
+int tc_cmd_replay(int argc, char **argv);
+int tc_cmd_bridge(int argc, char **argv);
 int tc_cmd_twin(int argc, char **argv);
 
 #endif

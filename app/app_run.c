@@ -6,6 +6,8 @@
  * `tcrig run` is its command line.
  */
 #include "app.h"
+#include "app_ramp.h"
+#include "app_watch.h"
 #include "../drivers/drivers.h"
 
 #include <getopt.h>
@@ -22,6 +24,8 @@ struct tc_run {
 	struct tc_program prog;
 	struct tc_source src;
 	struct tc_chamber chamber; /* ops NULL: no chamber (a replay) */
+	struct tc_ramp ramp;	   /* what the chamber is told, and the safety rules (app_ramp.h) */
+	int tair_idx;		   /* the rig's own air channel, for the ramp's cross-check */
 	struct tc_chamber_reading last;
 	struct tc_zero zero;
 	struct tc_metrics metrics;
@@ -136,6 +140,12 @@ int tc_run_control(struct tc_run *r, enum tc_control_action a, const char *text)
 	return 0;
 }
 
+void tc_run_append_twin(struct tc_run *r, double t, const double *strain,
+			const double *temperature)
+{
+	note_error(r, tc_session_append_twin(r->w, t, strain, temperature));
+}
+
 void tc_run_set_ramp_hold(struct tc_run *r, int hold)
 {
 	r->hold_ramp = hold;
@@ -160,27 +170,88 @@ static void advance_program(struct tc_run *r, double t)
 	}
 }
 
+/* The chamber's tick: the ramp controller (app_ramp.c) writes the program's set point and
+ * reads the chamber back; the tick records what it did. */
 static int chamber_tick(struct tc_loop *l, void *ctx, double now)
 {
 	struct tc_run *r = ctx;
 	struct tc_chamber_reading rd;
-	double sp;
-	int rc;
+	struct tc_ramp_tick tk;
 
 	(void)l;
 	advance_program(r, now);
-	sp = tc_program_setpoint(&r->prog);
-	rc = r->chamber.ops->write_setpoint(&r->chamber, now, sp);
-	if (rc < 0)
-		return rc;
-	rc = r->chamber.ops->read(&r->chamber, now, &rd);
-	if (rc < 0)
-		return rc;
-	r->last = rd;
+	tc_ramp_step(&r->ramp, now, tc_program_setpoint(&r->prog), r->prog.phase, &tk);
+	rd = (struct tc_chamber_reading){
+		.t = now, .setpoint_C = tk.readback_C, .air_C = tk.air_C, .output = tk.output};
+	if (isfinite(rd.air_C))
+		r->last = rd; /* a lost controller leaves the last valid air */
 	for (int i = 0; i < r->nobs; i++)
 		if (r->obs[i].chamber)
-			r->obs[i].chamber(r->obs[i].ctx, &rd, sp);
-	return tc_session_append_chamber(r->w, now, sp, rd.air_C, rd.output, rd.setpoint_C);
+			r->obs[i].chamber(r->obs[i].ctx, &rd, tk.setpoint_C);
+	return tc_session_append_chamber(r->w, now, tk.setpoint_C, tk.air_C, tk.output,
+					 tk.readback_C);
+}
+
+static void ramp_event_hook(void *ctx, const struct tc_event *ev)
+{
+	tc_run_event(ctx, ev);
+}
+
+static void ramp_hold_hook(void *ctx, int hold)
+{
+	struct tc_run *r = ctx;
+
+	/* A release ends a hold at the time the tick's transactions ended, not when they began
+	 * (a controller answering after its timeouts); a new hold begins at the tick's start. */
+	if (!hold)
+		advance_program(r, tc_clock_now(&r->clock));
+	tc_run_set_ramp_hold(r, hold);
+}
+
+static double ramp_now_hook(void *ctx)
+{
+	struct tc_run *r = ctx;
+
+	return tc_clock_now(&r->clock);
+}
+
+static void ramp_scan_obs(void *ctx, const struct tc_scan *s, const struct tc_metrics *m)
+{
+	struct tc_run *r = ctx;
+
+	(void)m;
+	if (r->tair_idx >= 0 && r->tair_idx < s->n)
+		tc_ramp_note_tair(&r->ramp, s->v[r->tair_idx]);
+}
+
+static void ramp_finish_obs(void *ctx)
+{
+	struct tc_run *r = ctx;
+
+	tc_ramp_finish(&r->ramp, tc_clock_now(&r->clock));
+}
+
+/* Sets the ramp controller up on the chamber just opened: the rate limit starts from the set
+ * point the controller holds now (else its air, else the program's first set point). */
+static int setup_ramp(struct tc_run *r)
+{
+	struct tc_ramp_hooks h = {
+		.ctx = r, .event = ramp_event_hook, .hold = ramp_hold_hook, .now = ramp_now_hook};
+	struct tc_run_observer obs = {.ctx = r, .scan = ramp_scan_obs, .finish = ramp_finish_obs};
+	struct tc_chamber_reading rd;
+	struct tc_ramp_cfg rc;
+	double start = r->cfg.program.initial_C;
+	int e;
+
+	if ((e = tc_ramp_cfg_load(&rc, &r->cfg)) < 0)
+		return e;
+	if (r->chamber.ops->read(&r->chamber, 0.0, &rd) == 0)
+		start = isfinite(rd.setpoint_C) ? rd.setpoint_C
+						: isfinite(rd.air_C) ? rd.air_C : start;
+	if ((e = tc_ramp_init(&r->ramp, &r->cfg, &rc, &r->chamber, &h, start)) < 0)
+		return e;
+	r->tair_idx = tc_config_channel_index(&r->cfg, "T-air");
+	return tc_run_add_observer(r, &obs);
 }
 
 static double plant_air(void *ctx, double t)
@@ -360,6 +431,8 @@ static int setup(struct tc_run *r)
 		rc = tc_chamber_open(&r->chamber, r->cfg.chamber.driver, &r->cfg);
 		if (rc < 0)
 			return tc_err_prefix(rc, "chamber \"%s\"", r->cfg.chamber.driver);
+		if ((rc = setup_ramp(r)) < 0)
+			return rc;
 	}
 	r->last.air_C = r->cfg.program.initial_C;
 	r->src.sink = (struct tc_sink){.user = r, .scan = on_scan, .event = on_event,
@@ -518,6 +591,7 @@ static void usage(FILE *f)
 {
 	fprintf(f,
 		"usage: tcrig run [-c rig.conf] [--sim] [--speed X|max] [--final T] [-o session.h5]\n"
+		"                 [--monitor [HOST:PORT]] [--no-twin] [--control PATH|none] [--raw]\n"
 		"                 [--quiet]\n"
 		"Runs a whole thermal contraction test and records it to a session file.\n"
 		"  -c FILE        rig configuration (default config/rig.conf)\n"
@@ -525,20 +599,29 @@ static void usage(FILE *f)
 		"  --speed X      run the clock X times faster than real time; max: as fast as it goes\n"
 		"  --final T      final temperature of the program, °C (0, -10, -20)\n"
 		"  -o FILE        session file to write (default session.h5)\n"
+		"  --monitor H:P  serve the web monitor there (default 127.0.0.1:8080, rig.monitor)\n"
+		"  --no-twin      no twin alongside (rig.twin.model = \"none\" does the same)\n"
+		"  --raw          keep the bus frames as received in /raw (slcan, socketcan)\n"
 		"  --quiet        no progress line, no phase lines\n"
-		"While it runs: SIGUSR1 holds the program, SIGUSR2 resumes it, SIGINT ends the test.\n");
+		"  --control PATH operator control socket (default: the session file + .ctl; none)\n"
+		"While it runs: SIGUSR1 holds the program, SIGUSR2 resumes it, SIGINT ends the test;\n"
+		"`tcrig control SESSION.h5 hold|resume|abort|note TEXT` does the same from a shell.\n");
 }
 
-static int parse_opts(int argc, char **argv, struct tc_run_opts *o)
+static int parse_opts(int argc, char **argv, struct tc_run_opts *o, struct tc_watch_opts *wo)
 {
 	static const struct option lo[] = {
 		{"sim", no_argument, NULL, 's'},	{"speed", required_argument, NULL, 'x'},
 		{"final", required_argument, NULL, 'f'}, {"quiet", no_argument, NULL, 'q'},
-		{"help", no_argument, NULL, 'h'},	{NULL, 0, NULL, 0},
+		{"help", no_argument, NULL, 'h'},	{"control", required_argument, NULL, 'C'},
+		{"monitor", optional_argument, NULL, 'm'}, {"no-twin", no_argument, NULL, 'n'},
+		{"raw", no_argument, NULL, 'r'},
+		{NULL, 0, NULL, 0},
 	};
 	int c;
 
 	tc_run_opts_init(o);
+	memset(wo, 0, sizeof(*wo));
 	optind = 1;
 	while ((c = getopt_long(argc, argv, "c:o:h", lo, NULL)) != -1) {
 		char *end;
@@ -558,6 +641,21 @@ static int parse_opts(int argc, char **argv, struct tc_run_opts *o)
 			break;
 		case 'q':
 			o->quiet = 1;
+			break;
+		case 'C':
+			o->control = optarg;
+			break;
+		case 'm':
+			/* --monitor, --monitor=H:P or --monitor H:P */
+			if (!optarg && optind < argc && argv[optind][0] != '-')
+				optarg = argv[optind++];
+			wo->monitor = optarg ? optarg : "";
+			break;
+		case 'n':
+			wo->no_twin = 1;
+			break;
+		case 'r':
+			o->with_raw = 1;
 			break;
 		case 'f':
 			o->final_C = strtod(optarg, &end);
@@ -582,10 +680,12 @@ static int parse_opts(int argc, char **argv, struct tc_run_opts *o)
 int tc_cmd_run(int argc, char **argv)
 {
 	struct tc_run_opts o;
+	struct tc_watch_opts wo;
+	struct tc_watch *w = NULL;
 	struct tc_run *r;
 	int rc;
 
-	rc = parse_opts(argc, argv, &o);
+	rc = parse_opts(argc, argv, &o, &wo);
 	if (rc)
 		return rc > 0 ? 0 : (fprintf(stderr, "tcrig: %s\n", tc_err_msg()), 2);
 	rc = tc_run_create(&r, &o);
@@ -593,7 +693,24 @@ int tc_cmd_run(int argc, char **argv)
 		fprintf(stderr, "tcrig: %s\n", tc_err_msg());
 		return 2;
 	}
+	if (!o.control || strcmp(o.control, "none") != 0) {
+		char ctl[TC_PATH_LEN + 8];
+		snprintf(ctl, sizeof(ctl), "%s.ctl", o.out);
+		if (tc_control_listen(r, o.control ? o.control : ctl) < 0) {
+			fprintf(stderr, "tcrig: %s\n", tc_err_msg());
+			tc_run_destroy(r);
+			return 2;
+		}
+	}
+	rc = tc_watch_attach(&w, r, &wo);
+	if (rc < 0) {
+		fprintf(stderr, "tcrig: %s\n", tc_err_msg());
+		tc_run_destroy(r);
+		return 2;
+	}
 	rc = tc_run_execute(r);
+	tc_watch_after(w);
+	tc_watch_destroy(w);
 	tc_run_destroy(r);
 	if (rc < 0) {
 		fprintf(stderr, "tcrig: run stopped: %s\n", tc_err_msg());

@@ -1,496 +1,373 @@
 /*
- * app_twin.c - `tcrig twin`: runs the twin along the test program and reports α per gauge and
- * R at the end of the final hold beside RIG.md's measurements; with --vtk it writes ParaView
- * files over time; --calibrate fits the gravel and interlayer to the SMA13 composite rows and
- * writes them to twin.conf; --triaxial runs a simulated triaxial test of the DEM packing.
+ * app_twin.c - the twin alongside: a thread that runs a predictor (any model with the truth-model
+ * interface of drivers.h: "simple" now, the FDM-DEM "twin" when it is built) on the measured air
+ * temperature and keeps its predictions ahead of the measurements.
+ *
+ * The loop thread hands the air readings over through a bounded, lock-protected queue and says
+ * how far the measurements have got; the twin steps its model on a fixed grid (the scan period)
+ * up to horizon_s past the last air reading, holding that reading, and keeps the rows in a ring.
+ * The loop takes the prediction at each scan's time from the ring (interpolated between the two
+ * grid rows around it). The twin never writes the session itself: the session writer belongs to
+ * the loop thread, which appends what it takes.
  */
-#include "app.h"
-#include "../twin/twin.h"
+#include "app_watch.h"
+#include "../drivers/drivers.h"
 
-#include <getopt.h>
-#include <jansson.h>
 #include <stdlib.h>
 #include <string.h>
-#include <sys/stat.h>
 
-static void usage(FILE *f)
-{
-	fprintf(f, "usage: tcrig twin [-c twin.conf] [--rig rig.conf] [--mixture SMA13|AC16|AC20]\n"
-		   "                  [--final T] [--gravel dem|linear|mc] [--effects a,b] [--json]\n"
-		   "                  [--vtk DIR] [--zone MM] [--size-cut MM] [--cache DIR]\n"
-		   "       tcrig twin --calibrate [-c twin.conf] [--gravel G]\n"
-		   "       tcrig twin --triaxial [--json]\n"
-		   "       tcrig twin --fit-alpha [--mixture M]\n"
-		   "       tcrig twin --effects-list\n\n"
-		   "Runs the twin along the test program (the setpoint as the air) and prints α of\n"
-		   "every gauge and R at the end of the final hold, beside RIG.md's Table 3.\n"
-		   "  -c FILE         the twin's configuration (default: twin.conf beside the rig)\n"
-		   "  --rig FILE      the rig's configuration (default: config/rig.conf)\n"
-		   "  --json          one JSON object: mixture, final_C, gravel, effects, alpha, R,\n"
-		   "                  particles, wall_s\n"
-		   "  --vtk DIR       ParaView files every 30 min of the program (DIR/twin.pvd)\n"
-		   "  --calibrate     fit twin.calibration.params to the SMA13 composite rows and\n"
-		   "                  write them to the twin's configuration file\n"
-		   "  --triaxial      triaxial test of the DEM packing at 27.6, 68.9, 103.4 kPa\n"
-		   "  --fit-alpha     fit alpha_T to the mixture's free rows and write them to its\n"
-		   "                  material file (material.twin.alpha_T)\n");
-}
-
-struct twin_args {
-	const char *rig, *mixture, *vtk;
-	double final_C;
-	int json, calibrate, triaxial, list, fit_alpha;
-	struct tc_twin_opts o;
+struct air_reading {
+	double t, air;
 };
 
-static int parse_args(int argc, char **argv, struct twin_args *a)
-{
-	static const struct option lo[] = {
-		{"rig", required_argument, NULL, 'r'},	   {"mixture", required_argument, NULL, 'm'},
-		{"final", required_argument, NULL, 'f'},   {"gravel", required_argument, NULL, 'g'},
-		{"effects", required_argument, NULL, 'e'}, {"json", no_argument, NULL, 'j'},
-		{"vtk", required_argument, NULL, 'v'},	   {"zone", required_argument, NULL, 'z'},
-		{"size-cut", required_argument, NULL, 's'}, {"cache", required_argument, NULL, 'C'},
-		{"calibrate", no_argument, NULL, 'K'},	   {"triaxial", no_argument, NULL, 'T'},
-		{"effects-list", no_argument, NULL, 'L'},  {"quiet", no_argument, NULL, 'q'},
-		{"fit-alpha", no_argument, NULL, 'A'},
-		{"help", no_argument, NULL, 'h'},	   {NULL, 0, NULL, 0}};
-	int c;
-	char *end;
+struct tc_twin {
+	struct tc_twin_cfg cfg;
+	const struct tc_config *rig;
+	const struct tc_truth_ops *ops;
+	void *model;
+	double period;
+	int block, nch;
 
-	memset(a, 0, sizeof(*a));
-	tc_twin_opts_init(&a->o);
-	a->final_C = NAN;
-	optind = 1;
-	while ((c = getopt_long(argc, argv, "c:h", lo, NULL)) != -1) {
-		switch (c) {
-		case 'c':
-			a->o.config = optarg;
-			break;
-		case 'r':
-			a->rig = optarg;
-			break;
-		case 'm':
-			a->mixture = optarg;
-			break;
-		case 'f':
-			a->final_C = strtod(optarg, &end);
-			if (end == optarg || *end)
-				return tc_err(-EINVAL, "--final %s: expected a temperature in °C",
-					      optarg);
-			break;
-		case 'g':
-			a->o.gravel = optarg;
-			break;
-		case 'e':
-			a->o.effects = optarg;
-			break;
-		case 'j':
-			a->json = 1;
-			break;
-		case 'v':
-			a->vtk = optarg;
-			break;
-		case 'z':
-		case 's': {
-			double v = strtod(optarg, &end);
-			if (end == optarg || *end)
-				return tc_err(-EINVAL, "--%s %s: expected a size in mm",
-					      c == 'z' ? "zone" : "size-cut", optarg);
-			if (c == 'z')
-				a->o.zone_mm = v;
-			else
-				a->o.size_cut_mm = v;
-			break;
-		}
-		case 'C':
-			a->o.cache_dir = optarg;
-			break;
-		case 'K':
-			a->calibrate = 1;
-			break;
-		case 'T':
-			a->triaxial = 1;
-			break;
-		case 'L':
-			a->list = 1;
-			break;
-		case 'A':
-			a->fit_alpha = 1;
-			break;
-		case 'q':
-			a->o.quiet = 1;
-			break;
-		case 'h':
-			usage(stdout);
-			return 1;
-		default:
-			usage(stderr);
-			return tc_err(-EINVAL, "tcrig twin: bad usage");
+	pthread_t thread;
+	int started;
+	pthread_mutex_t mu;
+	pthread_cond_t wake;  /* the twin waits here for input or room */
+	pthread_cond_t ready; /* the loop waits here for predictions */
+
+	struct air_reading *q; /* queue of air readings, oldest at qhead */
+	int qcap, qhead, qlen;
+	double air_last_t; /* time of the newest reading queued */
+	double reach_t;	   /* the measurements have got this far */
+	double finish_t;   /* no scan after this (NaN: not yet said) */
+	int stop;
+
+	struct tc_twin_row *ring; /* rows k_first .. k_next-1 of the grid */
+	int64_t rcap, k_first, k_next;
+	double released_t; /* the loop has taken predictions up to here */
+
+	double air;	   /* the air the model is stepped with now */
+	int error;
+	char errmsg[256];
+	struct tc_twin_stats st;
+};
+
+int tc_twin_cfg_load(struct tc_twin_cfg *tc, const struct tc_config *cfg)
+{
+	static const char *const known[] = {"model", "air", "horizon_s", "max_lag_s", "queue", NULL};
+	struct tc_cfg_ctx cx = {.label = cfg->path};
+	const config_setting_t *g = cfg->tree ? config_lookup(cfg->tree, "rig.twin") : NULL;
+	double q = 4096;
+	int rc;
+
+	memset(tc, 0, sizeof(*tc));
+	tc_strlcpy(tc->model, "simple", sizeof(tc->model));
+	tc_strlcpy(tc->air, "auto", sizeof(tc->air));
+	tc->horizon_s = 10.0;
+	tc->max_lag_s = 30.0;
+	tc->queue = 4096;
+	if (!g)
+		return 0;
+	if (!config_setting_is_group(g)) {
+		char where[512];
+		return tc_err(-EINVAL, "%s: expected a group { ... }",
+			      tc_cfg_where(&cx, g, where, sizeof(where)));
+	}
+	if ((rc = tc_cfg_only(&cx, g, known)) < 0 ||
+	    (rc = tc_cfg_string(&cx, g, "model", 0, "simple", tc->model, sizeof(tc->model))) < 0 ||
+	    (rc = tc_cfg_string(&cx, g, "air", 0, "auto", tc->air, sizeof(tc->air))) < 0 ||
+	    (rc = tc_cfg_number(&cx, g, "horizon_s", 0, 10, 0, 3600, "s", &tc->horizon_s)) < 0 ||
+	    (rc = tc_cfg_number(&cx, g, "max_lag_s", 0, 30, 0.1, 86400, "s", &tc->max_lag_s)) < 0 ||
+	    (rc = tc_cfg_number(&cx, g, "queue", 0, 4096, 16, 1 << 20, "readings", &q)) < 0)
+		return rc;
+	tc->queue = (int)q;
+	if (strcmp(tc->model, "none") != 0 && !tc_truth_find(tc->model)) {
+		char where[512];
+		const config_setting_t *m = config_setting_get_member(g, "model");
+		return tc_err(-EINVAL, "%s: no predictor \"%s\" in this build (expected \"simple\", "
+				       "\"twin\" or \"none\")",
+			      tc_cfg_where(&cx, m ? m : g, where, sizeof(where)), tc->model);
+	}
+	if (strcmp(tc->air, "auto") != 0 && strcmp(tc->air, "chamber") != 0) {
+		int i = tc_config_channel_index(cfg, tc->air);
+		if (i < 0 || cfg->ch[i].kind != TC_CH_TEMPERATURE) {
+			char where[512];
+			const config_setting_t *a = config_setting_get_member(g, "air");
+			return tc_err(-EINVAL, "%s: expected \"auto\", \"chamber\" or the name of a "
+					       "temperature channel, got \"%s\"",
+				      tc_cfg_where(&cx, a ? a : g, where, sizeof(where)), tc->air);
 		}
 	}
-	if (optind < argc)
-		return tc_err(-EINVAL, "tcrig twin: unexpected argument \"%s\"", argv[optind]);
 	return 0;
 }
 
-static void list_effects(void)
+static struct tc_twin_row *row_at(struct tc_twin *tw, int64_t k)
 {
-	for (int i = 0; i < tc_effect_count(); i++) {
-		const struct tc_effect_ops *e = tc_effect_at(i);
-		char hooks[128];
+	return &tw->ring[k % tw->rcap];
+}
 
-		tc_effect_hook_names(e->hooks, hooks, sizeof(hooks));
-		printf("%-20s %s (changes: %s)\n", e->name, e->summary, hooks);
-		for (int k = 0; k < e->nparam; k++)
-			printf("    %-16s default %-8g in [%g, %g] %s  %s\n", e->param[k].name,
-			       e->param[k].def, e->param[k].lo, e->param[k].hi, e->param[k].unit,
-			       e->param[k].what);
+/* How far the twin may predict now: horizon_s past the newest air reading (holding it), and
+ * never short of where the measurements are, or of the end once that is known. */
+static double limit_t(const struct tc_twin *tw)
+{
+	double lim = isfinite(tw->air_last_t) ? tw->air_last_t + tw->cfg.horizon_s : -INFINITY;
+
+	if (tw->reach_t > lim)
+		lim = tw->reach_t;
+	if (isfinite(tw->finish_t) && tw->finish_t > lim)
+		lim = tw->finish_t;
+	return lim;
+}
+
+/* Room in the ring for row k: the loop still needs the rows from the one before released_t. */
+static int has_room(const struct tc_twin *tw, int64_t k)
+{
+	int64_t need = (int64_t)floor(tw->released_t / tw->period) - 1;
+
+	if (need < tw->k_first)
+		need = tw->k_first;
+	return k - need < tw->rcap;
+}
+
+static void *twin_main(void *arg)
+{
+	struct tc_twin *tw = arg;
+
+	pthread_mutex_lock(&tw->mu);
+	for (;;) {
+		int64_t k = tw->k_next;
+		double tk = (double)k * tw->period, w0;
+		struct tc_twin_row row;
+		int rc;
+
+		if (tw->stop || tw->error)
+			break;
+		if (!(tk <= limit_t(tw)) || !has_room(tw, k)) {
+			pthread_cond_wait(&tw->wake, &tw->mu);
+			continue;
+		}
+		/* the air over the step: the newest reading at or before tk */
+		while (tw->qlen > 0 && tw->q[tw->qhead].t <= tk + 1e-9) {
+			tw->air = tw->q[tw->qhead].air;
+			tw->qhead = (tw->qhead + 1) % tw->qcap;
+			tw->qlen--;
+		}
+		double air = tw->air;
+		pthread_mutex_unlock(&tw->mu);
+
+		w0 = tc_wall_now();
+		rc = tw->ops->advance(tw->model, tk, air);
+		row.t = tk;
+		if (rc >= 0)
+			tw->ops->values(tw->model, row.v);
+		w0 = tc_wall_now() - w0;
+
+		pthread_mutex_lock(&tw->mu);
+		tw->st.compute_s += w0;
+		if (rc < 0) {
+			tw->error = rc;
+			snprintf(tw->errmsg, sizeof(tw->errmsg), "%s", tc_err_msg());
+			break;
+		}
+		*row_at(tw, k) = row;
+		tw->k_next = k + 1;
+		while (tw->k_next - tw->k_first > tw->rcap)
+			tw->k_first++;
+		tw->st.rows++;
+		tw->st.twin_t = tk;
+		pthread_cond_broadcast(&tw->ready);
 	}
+	pthread_cond_broadcast(&tw->ready);
+	pthread_mutex_unlock(&tw->mu);
+	return NULL;
 }
 
-static int interval_index(const struct tc_config *cfg)
+int tc_twin_start(struct tc_twin **out, const struct tc_twin_cfg *tc, const struct tc_config *cfg,
+		  double period, int block)
 {
-	for (int k = 0; k < TC_N_INTERVALS; k++)
-		if (fabs(cfg->mixture.ref.final_C[k] - cfg->program.final_C) < 1e-6)
-			return k;
-	return -1;
+	struct tc_twin *tw = calloc(1, sizeof(*tw));
+	int rc;
+
+	if (!tw)
+		return tc_err(-ENOMEM, "twin: out of memory");
+	tw->cfg = *tc;
+	tw->rig = cfg;
+	tw->period = period > 0 ? period : 1.0;
+	tw->block = block;
+	tw->nch = cfg->nch;
+	tw->ops = tc_truth_find(tc->model);
+	if (!tw->ops) {
+		free(tw);
+		return tc_err_prefix(-EINVAL, "rig.twin.model");
+	}
+	tw->qcap = tc->queue;
+	tw->rcap = (int64_t)ceil(tc->horizon_s / tw->period) + 256;
+	tw->q = calloc((size_t)tw->qcap, sizeof(*tw->q));
+	tw->ring = calloc((size_t)tw->rcap, sizeof(*tw->ring));
+	if (!tw->q || !tw->ring) {
+		free(tw->q);
+		free(tw->ring);
+		free(tw);
+		return tc_err(-ENOMEM, "twin: out of memory");
+	}
+	tw->air_last_t = tw->finish_t = NAN;
+	tw->reach_t = -INFINITY;
+	tw->released_t = 0;
+	tw->air = cfg->program.initial_C; /* the program's setpoint until an air reading comes */
+	tw->st.lead_min_s = INFINITY;
+	rc = tw->ops->create(&tw->model, cfg);
+	if (rc < 0) {
+		free(tw->q);
+		free(tw->ring);
+		free(tw);
+		return tc_err_prefix(rc, "twin \"%s\"", tc->model);
+	}
+	pthread_mutex_init(&tw->mu, NULL);
+	pthread_cond_init(&tw->wake, NULL);
+	pthread_cond_init(&tw->ready, NULL);
+	rc = pthread_create(&tw->thread, NULL, twin_main, tw);
+	if (rc != 0) {
+		tw->started = 0;
+		tc_twin_stop(tw);
+		return tc_err(-rc, "twin: cannot start its thread: %s", strerror(rc));
+	}
+	tw->started = 1;
+	*out = tw;
+	return 0;
 }
 
-/* RIG.md's value for a strain channel at this interval (NaN where none). */
-static double reference_alpha(const struct tc_config *cfg, int ch)
+int tc_twin_push_air(struct tc_twin *tw, double t, double air_C)
 {
-	const struct tc_reference_alpha *r = &cfg->mixture.ref;
-	const struct tc_channel_cfg *c = &cfg->ch[ch];
-	int k = interval_index(cfg), top = c->depth_frac < 0.4;
+	int dropped = 0;
 
-	if (k < 0)
-		return NAN;
-	if (strcmp(c->specimen, "free") == 0)
-		return top ? r->free_1_5[k] : r->free_3_5[k];
-	if (strcmp(c->specimen, "composite") == 0)
-		return top ? r->composite_1_5[k] : r->composite_3_5[k];
-	return NAN;
+	if (!isfinite(air_C))
+		return 0;
+	pthread_mutex_lock(&tw->mu);
+	if (tw->qlen == tw->qcap && tw->block) {
+		/* a --speed max run may wait: nothing is real time */
+		while (tw->qlen == tw->qcap && !tw->error && !tw->stop)
+			pthread_cond_wait(&tw->ready, &tw->mu);
+	}
+	if (tw->qlen == tw->qcap) {
+		tw->st.dropped_air++;
+		dropped = 1;
+	} else {
+		tw->q[(tw->qhead + tw->qlen) % tw->qcap] = (struct air_reading){t, air_C};
+		tw->qlen++;
+		if (!isfinite(tw->air_last_t) || t > tw->air_last_t)
+			tw->air_last_t = t;
+		pthread_cond_signal(&tw->wake);
+	}
+	pthread_mutex_unlock(&tw->mu);
+	return dropped;
 }
 
-static int run_vtk(struct tc_twin *tw, const struct tc_config *cfg, const char *dir,
-		   struct tc_twin_result *res)
+void tc_twin_reach(struct tc_twin *tw, double t)
 {
-	double *t = NULL, *air = NULL, times[64], w0 = tc_wall_now();
-	size_t n = 0;
-	int rc, frames = 0;
-	struct tc_twin_info info;
+	pthread_mutex_lock(&tw->mu);
+	if (t > tw->reach_t) {
+		tw->reach_t = t;
+		pthread_cond_signal(&tw->wake);
+	}
+	pthread_mutex_unlock(&tw->mu);
+}
 
-	if (mkdir(dir, 0777) < 0 && errno != EEXIST)
-		return tc_err(-errno, "--vtk %s: cannot create: %s", dir, strerror(errno));
-	rc = tc_twin_program_history(cfg, &t, &air, &n);
-	if (rc < 0)
-		return rc;
-	rc = tc_twin_reset(tw);
-	for (size_t i = 0; i < n && rc >= 0; i++) {
-		rc = tc_twin_advance(tw, t[i], air[i]);
-		if (rc >= 0 && ((long)t[i] % 1800 == 0 || i == n - 1) && frames < 64) {
-			rc = tc_twin_write_vtk(tw, dir, frames);
-			times[frames++] = t[i];
+int tc_twin_predict(struct tc_twin *tw, double t, double *v, int wait)
+{
+	int64_t k0 = (int64_t)floor(t / tw->period + 1e-9), k1;
+	double f;
+	int rc = 0;
+
+	if (k0 < 0)
+		k0 = 0;
+	f = t / tw->period - (double)k0;
+	if (f < 1e-9)
+		f = 0;
+	k1 = f > 0 ? k0 + 1 : k0;
+	pthread_mutex_lock(&tw->mu);
+	if (t > tw->reach_t) {
+		tw->reach_t = t;
+		pthread_cond_signal(&tw->wake);
+	}
+	while (k1 >= tw->k_next && !tw->error && !tw->stop && wait && tw->block)
+		pthread_cond_wait(&tw->ready, &tw->mu);
+	if (tw->error) {
+		rc = tc_err(tw->error, "twin \"%s\" failed: %s", tw->cfg.model, tw->errmsg);
+	} else if (k1 >= tw->k_next) {
+		rc = -EAGAIN;
+	} else if (k0 < tw->k_first) {
+		rc = tc_err(-ENOENT, "twin: prediction at %.3f s is no longer kept", t);
+	} else {
+		const struct tc_twin_row *a = row_at(tw, k0), *b = row_at(tw, k1);
+		for (int i = 0; i < tw->nch; i++)
+			v[i] = a->v[i] + f * (b->v[i] - a->v[i]);
+		if (t > tw->released_t) {
+			tw->released_t = t;
+			pthread_cond_signal(&tw->wake);
 		}
 	}
-	tc_twin_info(tw, &info);
-	if (rc >= 0)
-		rc = tc_twin_write_pvd(dir, times, frames, info.particles > 0);
-	/* and the α of the same run */
-	if (rc >= 0)
-		rc = tc_twin_run(tw, t, air, n, NULL, res);
-	res->wall_s = tc_wall_now() - w0;
-	free(t);
-	free(air);
+	pthread_mutex_unlock(&tw->mu);
 	return rc;
 }
 
-static void print_human(const struct tc_config *cfg, const struct tc_twin_info *info,
-			const struct tc_twin_result *res)
+void tc_twin_note_lead(struct tc_twin *tw, double scan_t)
 {
-	int k = interval_index(cfg);
-
-	printf("twin: %s, %g → %g °C, gravel %s", cfg->mixture.name, cfg->program.initial_C,
-	       cfg->program.final_C, info->gravel_name);
-	if (info->gravel == TC_GRAVEL_DEM)
-		printf(" (%d particles, size cut %.3g mm, porosity %.3f)", info->particles,
-		       info->size_cut_mm, info->porosity);
-	printf(", zones %.3g mm, effects %s\n", info->zone_mm,
-	       info->effects[0] ? info->effects : "none");
-	printf("  %-10s %-6s %12s %10s %8s\n", "specimen", "gauge", "α (10⁻⁶/°C)", "RIG.md",
-	       "error");
-	for (int i = 0; i < res->nstrain; i++) {
-		const struct tc_channel_cfg *ch = &cfg->ch[res->strain_idx[i]];
-		double ref = reference_alpha(cfg, res->strain_idx[i]);
-		const char *g = strchr(ch->name, '-');
-
-		printf("  %-10s %-6s %12.2f", ch->specimen, g ? g + 1 : ch->name, res->alpha[i]);
-		if (isfinite(ref))
-			printf(" %10.1f %+7.1f %%", ref, 100 * (res->alpha[i] - ref) / ref);
-		printf("\n");
+	pthread_mutex_lock(&tw->mu);
+	if (tw->k_next > 0) {
+		double lead = (double)(tw->k_next - 1) * tw->period - scan_t;
+		if (lead < tw->st.lead_min_s)
+			tw->st.lead_min_s = lead;
+		tw->st.lead_sum_s += lead;
+		tw->st.lead_n++;
 	}
-	printf("  %-17s %12.3f", "R", res->R);
-	if (k >= 0 && isfinite(cfg->mixture.ref.R[k]))
-		printf(" %10.2f %+8.3f", cfg->mixture.ref.R[k], res->R - cfg->mixture.ref.R[k]);
-	printf("\n  %d mechanics steps, %ld solver iterations, %.2f s wall\n", res->steps,
-	       res->iterations, res->wall_s);
+	pthread_mutex_unlock(&tw->mu);
 }
 
-static void print_json(const struct tc_config *cfg, const struct tc_twin_info *info,
-		       const struct tc_twin_result *res)
+void tc_twin_finish(struct tc_twin *tw, double t)
 {
-	json_t *o = json_object(), *al = json_object(), *ef = json_array();
-	char buf[256], *save = NULL;
-	char *s;
+	int64_t need = (int64_t)ceil(t / tw->period - 1e-9);
 
-	json_object_set_new(o, "mixture", json_string(cfg->mixture.name));
-	json_object_set_new(o, "final_C", json_real(cfg->program.final_C));
-	json_object_set_new(o, "gravel", json_string(info->gravel_name));
-	tc_strlcpy(buf, info->effects, sizeof(buf));
-	for (char *tok = strtok_r(buf, ",", &save); tok; tok = strtok_r(NULL, ",", &save))
-		json_array_append_new(ef, json_string(tok));
-	json_object_set_new(o, "effects", ef);
-	for (int i = 0; i < res->nstrain; i++) {
-		const struct tc_channel_cfg *ch = &cfg->ch[res->strain_idx[i]];
-
-		if (strcmp(ch->specimen, "free") && strcmp(ch->specimen, "composite"))
-			continue;
-		json_object_set_new(al, ch->name, isfinite(res->alpha[i]) ? json_real(res->alpha[i])
-									    : json_null());
-	}
-	json_object_set_new(o, "alpha", al);
-	json_object_set_new(o, "R", isfinite(res->R) ? json_real(res->R) : json_null());
-	json_object_set_new(o, "particles", json_integer(info->particles));
-	json_object_set_new(o, "wall_s", json_real(res->wall_s));
-	s = json_dumps(o, JSON_REAL_PRECISION(8));
-	printf("%s\n", s);
-	free(s);
-	json_decref(o);
+	pthread_mutex_lock(&tw->mu);
+	tw->finish_t = t;
+	pthread_cond_signal(&tw->wake);
+	while (need >= tw->k_next && !tw->error && !tw->stop)
+		pthread_cond_wait(&tw->ready, &tw->mu);
+	pthread_mutex_unlock(&tw->mu);
 }
 
-static int cmd_calibrate(const struct tc_config *cfg, struct twin_args *a)
+void tc_twin_get_stats(struct tc_twin *tw, struct tc_twin_stats *st)
 {
-	struct tc_calib_result res;
-	int rc = tc_twin_calibrate(cfg, &a->o, &res, a->o.quiet ? NULL : stderr);
-	char path[TC_PATH_LEN * 2];
-
-	if (rc < 0)
-		return rc;
-	if (a->o.config)
-		snprintf(path, sizeof(path), "%s", a->o.config);
-	else
-		snprintf(path, sizeof(path), "%s/twin.conf", cfg->dir);
-	rc = tc_twin_calibration_write(path, &res);
-	if (rc < 0)
-		return rc;
-	printf("calibrated %d parameter%s on the SMA13 composite rows (%d runs, %.1f s):\n",
-	       res.nparam, res.nparam == 1 ? "" : "s", res.runs, res.wall_s);
-	for (int i = 0; i < res.nparam; i++)
-		printf("  %-28s %10.4g   [%g, %g]\n", res.name[i], res.value[i], res.lo[i],
-		       res.hi[i]);
-	printf("  interval   gauge  α measured  α twin   error    R measured  R twin  R thermal\n");
-	for (int k = 0; k < 3; k++)
-		for (int g = 0; g < 2; g++) {
-			double me = res.alpha_meas[2 * k + g], mo = res.alpha_model[2 * k + g];
-
-			printf("  10→%-5g  %s   %9.1f %8.2f %+7.1f %%", cfg->mixture.ref.final_C[k],
-			       g ? "3/5" : "1/5", me, mo, 100 * (mo - me) / me);
-			if (g == 0)
-				printf("  %9.2f %8.3f %8.3f", res.R_meas[k], res.R_model[k],
-				       res.R_thermal[k]);
-			printf("\n");
-		}
-	printf("written to %s\n", path);
-	return 0;
+	pthread_mutex_lock(&tw->mu);
+	*st = tw->st;
+	pthread_mutex_unlock(&tw->mu);
 }
 
-/* Writes the fitted alpha_T into the material file between markers (replacing an earlier
- * fit), inside its material group. */
-static int write_alpha(const char *path, const double *p, const struct tc_effect_ops *ops)
+void tc_twin_count_late(struct tc_twin *tw, double lag_s)
 {
-	static const char *const begin = "  # --- alpha_T fitted by `tcrig twin --fit-alpha`";
-	static const char *const end = "  # --- end alpha_T ---\n";
-	FILE *f = fopen(path, "r");
-	char *text, *b, *e, *close, tmp[TC_PATH_LEN * 2 + 8];
-	long len;
-
-	if (!f)
-		return tc_err(-errno, "%s: cannot read: %s", path, strerror(errno));
-	fseek(f, 0, SEEK_END);
-	len = ftell(f);
-	fseek(f, 0, SEEK_SET);
-	text = calloc((size_t)len + 1, 1);
-	if (!text || fread(text, 1, (size_t)len, f) != (size_t)len) {
-		fclose(f);
-		free(text);
-		return tc_err(-EIO, "%s: cannot read", path);
-	}
-	fclose(f);
-	b = strstr(text, begin);
-	e = b ? strstr(b, end) : NULL;
-	close = strrchr(text, '}');
-	if (!close) {
-		free(text);
-		return tc_err(-EINVAL, "%s: no material group to add to", path);
-	}
-	snprintf(tmp, sizeof(tmp), "%s.tmp", path);
-	f = fopen(tmp, "w");
-	if (!f) {
-		free(text);
-		return tc_err(-errno, "%s: cannot write: %s", tmp, strerror(errno));
-	}
-	if (b && e) {
-		fwrite(text, 1, (size_t)(b - text), f);
-	} else {
-		/* before the closing brace of the material group */
-		while (close > text && close[-1] != '\n')
-			close--;
-		fwrite(text, 1, (size_t)(close - text), f);
-	}
-	fprintf(f, "%s (RIG.md's free rows; do not edit by hand) ---\n", begin);
-	fprintf(f, "  twin = {\n    alpha_T = {\n");
-	for (int i = 0; i < ops->nparam; i++)
-		fprintf(f, "      %-15s = %9.4f;   # %s, %s\n", ops->param[i].name, p[i],
-			ops->param[i].unit, ops->param[i].what);
-	fprintf(f, "    };\n  };\n%s", end);
-	if (b && e)
-		fputs(e + strlen(end), f);
-	else
-		fputs(close, f);
-	free(text);
-	if (fclose(f) != 0 || rename(tmp, path) < 0)
-		return tc_err(-EIO, "%s: cannot write", path);
-	return 0;
+	pthread_mutex_lock(&tw->mu);
+	tw->st.late++;
+	if (lag_s > tw->st.max_lag_s)
+		tw->st.max_lag_s = lag_s;
+	pthread_mutex_unlock(&tw->mu);
 }
 
-static int cmd_fit_alpha(const struct tc_config *cfg, const char *mixture)
+void tc_twin_stop(struct tc_twin *tw)
 {
-	const struct tc_effect_ops *ops = tc_effect_find("alpha_T");
-	double p[6], worst;
-	char path[TC_PATH_LEN * 2];
-	int rc = ops ? tc_twin_fit_alpha(cfg, p, &worst) : -ENOENT;
-
-	if (rc < 0)
-		return rc;
-	snprintf(path, sizeof(path), "%s/materials/%s.conf", cfg->dir,
-		 mixture ? mixture : cfg->mixture.name);
-	rc = write_alpha(path, p, ops);
-	if (rc < 0)
-		return rc;
-	printf("alpha_T for %s (largest misfit to the free rows %.2f %%), written to %s:\n",
-	       cfg->mixture.name, 100 * worst, path);
-	for (int i = 0; i < ops->nparam; i++)
-		printf("  %-15s %9.4f %s\n", ops->param[i].name, p[i], ops->param[i].unit);
-	return 0;
-}
-
-static int cmd_triaxial(const struct tc_config *cfg, struct twin_args *a)
-{
-	struct tc_triaxial_result r;
-	int rc = tc_twin_triaxial(cfg, &a->o, &r, a->o.quiet ? NULL : stderr);
-
-	if (rc < 0)
-		return rc;
-	if (a->json) {
-		json_t *o = json_object(), *arr = json_array();
-		char *s;
-
-		for (int i = 0; i < r.n; i++) {
-			json_t *e = json_object();
-			json_object_set_new(e, "confining_kPa", json_real(r.confining_kPa[i]));
-			json_object_set_new(e, "peak_deviator_kPa",
-					    json_real(r.peak_deviator_kPa[i]));
-			json_object_set_new(e, "E_MPa", json_real(r.E_MPa[i]));
-			json_array_append_new(arr, e);
-		}
-		json_object_set_new(o, "tests", arr);
-		json_object_set_new(o, "E_MPa", json_real(r.E_mean_MPa));
-		json_object_set_new(o, "friction_deg", json_real(r.friction_deg));
-		json_object_set_new(o, "cohesion_kPa", json_real(r.cohesion_kPa));
-		json_object_set_new(o, "particles", json_integer(r.particles));
-		json_object_set_new(o, "wall_s", json_real(r.wall_s));
-		s = json_dumps(o, JSON_REAL_PRECISION(6));
-		printf("%s\n", s);
-		free(s);
-		json_decref(o);
-		return 0;
+	if (!tw)
+		return;
+	if (tw->started) {
+		pthread_mutex_lock(&tw->mu);
+		tw->stop = 1;
+		pthread_cond_broadcast(&tw->wake);
+		pthread_cond_broadcast(&tw->ready);
+		pthread_mutex_unlock(&tw->mu);
+		pthread_join(tw->thread, NULL);
 	}
-	printf("triaxial test of the DEM packing (%d particles, %.1f s):\n", r.particles, r.wall_s);
-	printf("  confining (kPa)  peak deviator (kPa)  E50 (MPa)\n");
-	for (int i = 0; i < r.n; i++)
-		printf("  %15.1f %20.1f %10.1f\n", r.confining_kPa[i], r.peak_deviator_kPa[i],
-		       r.E_MPa[i]);
-	printf("  E %.0f MPa (RIG.md 280), friction angle %.1f° (37.4), cohesion %.1f kPa (69.1)\n",
-	       r.E_mean_MPa, r.friction_deg, r.cohesion_kPa);
-	return 0;
-}
-
-int tc_cmd_twin(int argc, char **argv)
-{
-	struct twin_args a;
-	struct tc_config cfg;
-	struct tc_twin *tw = NULL;
-	struct tc_twin_info info;
-	struct tc_twin_result res;
-	int rc = parse_args(argc, argv, &a);
-
-	if (rc > 0)
-		return 0;
-	if (rc < 0) {
-		fprintf(stderr, "tcrig: %s\n", tc_err_msg());
-		return 2;
-	}
-	if (a.list) {
-		list_effects();
-		return 0;
-	}
-	if (!a.o.quiet)
-		tc_log_set_level(TC_LOG_INFO);
-	rc = tc_config_load(&cfg, a.rig ? a.rig : tc_default_config());
-	if (rc < 0) {
-		fprintf(stderr, "tcrig: %s\n", tc_err_msg());
-		return 2;
-	}
-	if (a.mixture)
-		rc = tc_config_set_mixture(&cfg, a.mixture);
-	if (rc >= 0 && isfinite(a.final_C))
-		rc = tc_config_set_final(&cfg, a.final_C);
-	if (rc >= 0 && a.fit_alpha)
-		rc = cmd_fit_alpha(&cfg, a.mixture);
-	else if (rc >= 0 && a.calibrate)
-		rc = cmd_calibrate(&cfg, &a);
-	else if (rc >= 0 && a.triaxial)
-		rc = cmd_triaxial(&cfg, &a);
-	else if (rc >= 0) {
-		rc = tc_twin_create(&tw, &cfg, &a.o);
-		if (rc >= 0) {
-			if (a.vtk) {
-				rc = run_vtk(tw, &cfg, a.vtk, &res);
-			} else {
-				double *t = NULL, *air = NULL;
-				size_t n;
-
-				rc = tc_twin_program_history(&cfg, &t, &air, &n);
-				if (rc >= 0)
-					rc = tc_twin_run(tw, t, air, n, NULL, &res);
-				free(t);
-				free(air);
-			}
-		}
-		if (rc >= 0) {
-			tc_twin_info(tw, &info);
-			if (a.json)
-				print_json(&cfg, &info, &res);
-			else
-				print_human(&cfg, &info, &res);
-		}
-		tc_twin_destroy(tw);
-	}
-	tc_config_free(&cfg);
-	if (rc < 0) {
-		fprintf(stderr, "tcrig: %s\n", tc_err_msg());
-		return 2;
-	}
-	return 0;
+	pthread_mutex_destroy(&tw->mu);
+	pthread_cond_destroy(&tw->wake);
+	pthread_cond_destroy(&tw->ready);
+	if (tw->model)
+		tw->ops->destroy(tw->model);
+	free(tw->q);
+	free(tw->ring);
+	free(tw);
 }

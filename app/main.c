@@ -2,6 +2,7 @@
  * main.c - tcrig's command line: one table of commands, each with its own --help.
  */
 #include "app.h"
+#include "app_watch.h"
 
 #include <limits.h>
 #include <stdlib.h>
@@ -17,6 +18,11 @@ struct command {
 static const struct command commands[] = {
 	{"run", tc_cmd_run, "run a whole thermal contraction test and record it"},
 	{"export", tc_cmd_export, "write a session's datasets as CSV files"},
+	{"control", tc_cmd_control, "hold, resume, abort or annotate a running test"},
+	{"monitor", tc_cmd_monitor, "serve the web monitor of a session file (live or finished)"},
+	{"report", tc_cmd_report, "write a session's report as one self-contained HTML file"},
+	{"replay", tc_cmd_replay, "run a recording (a candump log of the bus) again into a session"},
+	{"bridge", tc_cmd_bridge, "run the CAN bridge's firmware loop here (simulated DM-YB1820)"},
 	{"twin", tc_cmd_twin, "run the coupled FDM-DEM twin along the program; calibrate it"},
 };
 

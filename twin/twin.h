@@ -52,20 +52,20 @@ struct tc_twin_opts {
 
 void tc_twin_opts_init(struct tc_twin_opts *o);
 
-struct tc_twin;
+struct tc_twin_model;
 
-int tc_twin_create(struct tc_twin **tw, const struct tc_config *rig, const struct tc_twin_opts *o);
-void tc_twin_destroy(struct tc_twin *tw);
+int tc_twin_create(struct tc_twin_model **tw, const struct tc_config *rig, const struct tc_twin_opts *o);
+void tc_twin_destroy(struct tc_twin_model *tw);
 
 /* Back to the start: every specimen at the program's initial temperature, at rest, t = 0. */
-int tc_twin_reset(struct tc_twin *tw);
+int tc_twin_reset(struct tc_twin_model *tw);
 /* Advances to session time t (>= the last); the air was air_C since the last call. */
-int tc_twin_advance(struct tc_twin *tw, double t, double air_C);
+int tc_twin_advance(struct tc_twin_model *tw, double t, double air_C);
 /* The predicted value of every channel at the last advance (see above). Between the twin's
  * own steps (twin.step_s, twin.max_dT_C) the values are extrapolated linearly from its last
  * two steps. */
-void tc_twin_values(const struct tc_twin *tw, double *v);
-double tc_twin_time(const struct tc_twin *tw);
+void tc_twin_values(const struct tc_twin_model *tw, double *v);
+double tc_twin_time(const struct tc_twin_model *tw);
 
 /* ---- a whole history ---------------------------------------------------------------------- */
 
@@ -83,7 +83,7 @@ struct tc_twin_result {
  * not NULL it receives n rows of nch values (the channels at each t[i]). α is computed from the
  * run as the rig computes it: ε_0, T_0 means over the last alpha_baseline_s of the initial
  * hold, ε_t, T_t means over the last alpha_baseline_s of the history. */
-int tc_twin_run(struct tc_twin *tw, const double *t, const double *air, size_t n, double *out,
+int tc_twin_run(struct tc_twin_model *tw, const double *t, const double *air, size_t n, double *out,
 		struct tc_twin_result *res);
 /* The rig's program as an air history at 1 s (the setpoint), n = duration + 1. */
 int tc_twin_program_history(const struct tc_config *rig, double **t, double **air, size_t *n);
@@ -93,9 +93,9 @@ int tc_twin_program_history(const struct tc_config *rig, double **t, double **ai
 /* Enables or disables an effect; p (the effect's nparam values, NULL: keep the current) sets
  * its parameters, checked against their bounds. The next step uses them; a parameter that
  * shapes the model (the boundary conditions) takes effect at the next reset. */
-int tc_twin_set_effect(struct tc_twin *tw, const char *name, int enabled, const double *p);
+int tc_twin_set_effect(struct tc_twin_model *tw, const char *name, int enabled, const double *p);
 /* Current state of an effect: returns 1 enabled, 0 disabled, negative if unknown. */
-int tc_twin_get_effect(const struct tc_twin *tw, const char *name, double *p);
+int tc_twin_get_effect(const struct tc_twin_model *tw, const char *name, double *p);
 
 /* ---- what it is ---------------------------------------------------------------------------- */
 
@@ -114,7 +114,7 @@ struct tc_twin_info {
 	double max_bond_MPa;	/* DEM: the largest stress an interlayer bond has carried */
 };
 
-void tc_twin_info(const struct tc_twin *tw, struct tc_twin_info *info);
+void tc_twin_info(const struct tc_twin_model *tw, struct tc_twin_info *info);
 const char *tc_gravel_name(enum tc_gravel_model g);
 int tc_gravel_parse(const char *s, enum tc_gravel_model *g);
 
@@ -123,7 +123,7 @@ int tc_gravel_parse(const char *s, enum tc_gravel_model *g);
 /* Writes the current state to DIR/PREFIX_NNNN.vtu (zones with displacement and strain) and,
  * for DEM gravel, DIR/PREFIX_particles_NNNN.vtp (particles with displacement vectors and
  * contact forces); frame numbers count from 0. */
-int tc_twin_write_vtk(struct tc_twin *tw, const char *dir, int frame);
+int tc_twin_write_vtk(struct tc_twin_model *tw, const char *dir, int frame);
 /* Writes DIR/twin.pvd listing the frames written, with their session times. */
 int tc_twin_write_pvd(const char *dir, const double *t, int nframes, int with_particles);
 

@@ -137,7 +137,7 @@ static int run_three(struct calib *cb, const double *v, const char *gravel, doub
 	for (int k = 0; k < TC_N_INTERVALS; k++) {
 		struct tc_config cfg;
 		struct tc_twin_opts o = *cb->o;
-		struct tc_twin *tw = NULL;
+		struct tc_twin_model *tw = NULL;
 		struct tc_twin_result res;
 		double *t = NULL, *air = NULL;
 		size_t n;

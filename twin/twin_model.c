@@ -321,7 +321,7 @@ static void model_unbuild(struct tw_model *m)
 	m->nsp = 0;
 }
 
-void tc_twin_destroy(struct tc_twin *tw)
+void tc_twin_destroy(struct tc_twin_model *tw)
 {
 	struct tw_model *m = (struct tw_model *)tw;
 
@@ -344,7 +344,7 @@ void tc_twin_destroy(struct tc_twin *tw)
 	free(m);
 }
 
-int tc_twin_create(struct tc_twin **out, const struct tc_config *rig, const struct tc_twin_opts *o)
+int tc_twin_create(struct tc_twin_model **out, const struct tc_config *rig, const struct tc_twin_opts *o)
 {
 	struct tw_model *m = calloc(1, sizeof(*m));
 	int rc;
@@ -370,16 +370,16 @@ int tc_twin_create(struct tc_twin **out, const struct tc_config *rig, const stru
 			m->nthr = 1;
 	}
 	if (rc < 0) {
-		tc_twin_destroy((struct tc_twin *)m);
+		tc_twin_destroy((struct tc_twin_model *)m);
 		return rc;
 	}
-	*out = (struct tc_twin *)m;
+	*out = (struct tc_twin_model *)m;
 	return tc_twin_reset(*out);
 }
 
 static void compute_values(struct tw_model *m, double t, double *v);
 
-int tc_twin_reset(struct tc_twin *tw)
+int tc_twin_reset(struct tc_twin_model *tw)
 {
 	struct tw_model *m = (struct tw_model *)tw;
 
@@ -396,7 +396,7 @@ int tc_twin_reset(struct tc_twin *tw)
 	return 0;
 }
 
-int tc_twin_advance(struct tc_twin *tw, double t, double air)
+int tc_twin_advance(struct tc_twin_model *tw, double t, double air)
 {
 	struct tw_model *m = (struct tw_model *)tw;
 	double dt = m->cfg.thermal_dt;
@@ -513,21 +513,21 @@ static void compute_values(struct tw_model *m, double t, double *v)
 	}
 }
 
-void tc_twin_values(const struct tc_twin *tw, double *v)
+void tc_twin_values(const struct tc_twin_model *tw, double *v)
 {
 	const struct tw_model *m = (const struct tw_model *)tw;
 
 	memcpy(v, m->last_values, (size_t)m->rig->nch * sizeof(double));
 }
 
-double tc_twin_time(const struct tc_twin *tw)
+double tc_twin_time(const struct tc_twin_model *tw)
 {
 	return ((const struct tw_model *)tw)->t;
 }
 
 /* ---- effects ------------------------------------------------------------------------------ */
 
-int tc_twin_set_effect(struct tc_twin *tw, const char *name, int enabled, const double *p)
+int tc_twin_set_effect(struct tc_twin_model *tw, const char *name, int enabled, const double *p)
 {
 	struct tw_model *m = (struct tw_model *)tw;
 	const struct tc_effect_ops *ops = tc_effect_find(name);
@@ -559,7 +559,7 @@ int tc_twin_set_effect(struct tc_twin *tw, const char *name, int enabled, const 
 	return 0;
 }
 
-int tc_twin_get_effect(const struct tc_twin *tw, const char *name, double *p)
+int tc_twin_get_effect(const struct tc_twin_model *tw, const char *name, double *p)
 {
 	const struct tw_model *m = (const struct tw_model *)tw;
 	const struct tc_effect_ops *ops = tc_effect_find(name);
@@ -617,7 +617,7 @@ static double window_mean(const double *t, const double *out, size_t n, int nch,
 	return k ? s / k : NAN;
 }
 
-int tc_twin_run(struct tc_twin *tw, const double *t, const double *air, size_t n, double *out,
+int tc_twin_run(struct tc_twin_model *tw, const double *t, const double *air, size_t n, double *out,
 		struct tc_twin_result *res)
 {
 	struct tw_model *m = (struct tw_model *)tw;
@@ -690,7 +690,7 @@ int tc_twin_run(struct tc_twin *tw, const double *t, const double *air, size_t n
 
 /* ---- info --------------------------------------------------------------------------------- */
 
-void tc_twin_info(const struct tc_twin *tw, struct tc_twin_info *info)
+void tc_twin_info(const struct tc_twin_model *tw, struct tc_twin_info *info)
 {
 	const struct tw_model *m = (const struct tw_model *)tw;
 
@@ -705,7 +705,7 @@ void tc_twin_info(const struct tc_twin *tw, struct tc_twin_info *info)
 			tw_mech_info(&m->sp[i], info);
 }
 
-int tc_twin_write_vtk(struct tc_twin *tw, const char *dir, int frame)
+int tc_twin_write_vtk(struct tc_twin_model *tw, const char *dir, int frame)
 {
 	struct tw_model *m = (struct tw_model *)tw;
 	static const char *const names[] = {"free", "composite", "reference"};
