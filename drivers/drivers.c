@@ -13,6 +13,8 @@ extern const struct tc_source_ops tc_source_candump; /* replay/replay_candump_sr
 extern const struct tc_chamber_ops tc_chamber_sim;
 extern const struct tc_chamber_ops tc_chamber_modbus;
 extern const struct tc_truth_ops tc_truth_simple;
+extern const struct tc_truth_ops tc_truth_twin;	/* twin/twin_truth.c */
+int tc_truth_is_twin_file(const char *name);
 
 static const struct tc_source_ops *const sources[] = {
 	&tc_source_sim,
@@ -28,6 +30,7 @@ static const struct tc_chamber_ops *const chambers[] = {
 
 static const struct tc_truth_ops *const truths[] = {
 	&tc_truth_simple,
+	&tc_truth_twin,
 };
 
 const struct tc_source_ops *tc_source_find(const char *name)
@@ -102,6 +105,9 @@ const struct tc_truth_ops *tc_truth_find(const char *name)
 	for (size_t i = 0; i < TC_ARRAY_SIZE(truths); i++)
 		if (strcmp(truths[i]->name, name) == 0)
 			return truths[i];
+	/* a twin-style configuration file: the twin with that file */
+	if (tc_truth_is_twin_file(name))
+		return &tc_truth_twin;
 	tc_err(-ENOENT, "no truth model \"%s\" in this build", name);
 	return NULL;
 }

@@ -29,11 +29,17 @@ def run(args, timeout=600, check=None, env=None, binary=None):
 class TempDirTest(unittest.TestCase):
     """A test case with a fresh temporary folder and a copy of config/ in it."""
 
+    # The simulated gauges' truth model in the copied rig.conf: the shipped default is the
+    # FDM-DEM twin; tests that are not about the twin use the fast 1-D "simple" model.
+    TRUTH = "simple"
+
     def setUp(self):
         self.tmp = tempfile.mkdtemp(prefix="tcrig-test-")
         self.cfgdir = os.path.join(self.tmp, "config")
         shutil.copytree(CONFIG, self.cfgdir)
         self.rig = os.path.join(self.cfgdir, "rig.conf")
+        if self.TRUTH != "twin":
+            self.edit("rig.conf", 'truth = "twin";', 'truth = "%s";' % self.TRUTH)
 
     def tearDown(self):
         shutil.rmtree(self.tmp, ignore_errors=True)
