@@ -1,0 +1,189 @@
+/*
+ * test_twin_dem.c - the DEM kernel against closed forms: two spheres pressed together push
+ * apart with the linear contact law (kn = E* π r̄² / (r1 + r2)); sheared, the tangential
+ * spring grows as ks times the slip until the Coulomb limit μ fn; a sphere oscillating on a
+ * wall keeps its energy without damping and, with Cundall's local damping α, loses the share
+ * (1 − α)/(1 + α) of it each half cycle; the neighbour list finds every pair a brute-force
+ * search finds.
+ */
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <cmocka.h>
+
+#include "tc_assert.h"
+
+#include <gsl/gsl_rng.h>
+
+#include "../../twin/twin_internal.h"
+
+static void two(struct tw_dem *d, double r1, double r2, double gap)
+{
+	assert_int_equal(tw_dem_alloc(d, 2, 1), 0);
+	d->r[0] = r1, d->r[1] = r2;
+	d->x[0] = 0, d->x[3] = r1 + r2 + gap;
+	d->E = 100e6;
+	d->kn_ks = 1.4;
+	d->mu = 0.45;
+	d->damp = 0;
+	tw_dem_masses(d, 2600, 0);
+}
+
+static void two_spheres_follow_the_linear_contact_law(void **state)
+{
+	struct tw_dem d;
+	const double r1 = 3e-3, r2 = 5e-3, ov = 2e-6;
+	double kn, ks;
+
+	(void)state;
+	two(&d, r1, r2, -ov);
+	d.dt = 1e-9; /* one evaluation at the overlap given */
+	tw_dem_step(&d);
+	kn = d.E * M_PI * r1 * r1 / (r1 + r2);
+	assert_near(d.f[0], -kn * ov, 1e-9 * kn * ov);
+	assert_near(d.f[3], kn * ov, 1e-9 * kn * ov);
+	tw_dem_contact_k(&d, r1, r2, &kn, &ks);
+	assert_near(ks, kn / 1.4, 1e-12 * kn);
+	/* apart: no force */
+	tw_dem_free(&d);
+	two(&d, r1, r2, 1e-7);
+	tw_dem_step(&d);
+	assert_near(d.f[0], 0, 0);
+	tw_dem_free(&d);
+}
+
+static void shear_grows_as_ks_slip_until_coulomb(void **state)
+{
+	struct tw_dem d;
+	const double r = 4e-3, ov = 5e-6, v = 1.0;
+	double kn, ks, fn, s = 0;
+
+	(void)state;
+	two(&d, r, r, -ov);
+	tw_dem_contact_k(&d, r, r, &kn, &ks);
+	fn = kn * ov;
+	d.dt = 1e-7;
+	d.minv[0] = d.minv[1] = 0; /* held: the velocities stay as set */
+	d.Iinv[0] = d.Iinv[1] = 0;
+	d.v[4] = v; /* sphere 1 slides along +y */
+	for (int k = 1; k <= 400; k++) {
+		tw_dem_step(&d);
+		s += v * d.dt;
+		/* the tangential force on sphere 1 opposes its slip */
+		double nv[3], dist = 0, fdn = 0, ft, expect = ks * s < 0.45 * fn ? ks * s : 0.45 * fn;
+		for (int c = 0; c < 3; c++) {
+			nv[c] = d.x[3 + c] - d.x[c];
+			dist += nv[c] * nv[c];
+		}
+		dist = sqrt(dist);
+		/* the limit with the overlap of now (sliding apart reduces it a little) */
+		if (ks * s >= 0.45 * fn)
+			expect = 0.45 * kn * (2 * r - dist);
+		for (int c = 0; c < 3; c++)
+			fdn += d.f[3 + c] * nv[c] / dist;
+		ft = d.f[4] - fdn * nv[1] / dist;
+		assert_near(ft, -expect, 1e-3 * expect);
+	}
+	assert_true(ks * s > 0.45 * fn); /* the limit was reached */
+	tw_dem_free(&d);
+}
+
+/* Peaks of the kinetic energy of a sphere oscillating on the floor under gravity. */
+static void bounce(double alpha, double *ratio, double *drift)
+{
+	struct tw_dem d;
+	const double r = 5e-3;
+	double kn, ks, dlt, ke_prev = -1, peaks[8], last = 0;
+	int np = 0, rising = 0;
+
+	assert_int_equal(tw_dem_alloc(&d, 1, 1), 0);
+	d.r[0] = r;
+	d.E = 100e6;
+	d.kn_ks = 1.4;
+	d.damp = alpha;
+	d.g = 9.81;
+	d.lo[2] = 0;
+	d.wall_on[4] = 1;
+	tw_dem_masses(&d, 2600, 0);
+	tw_dem_contact_k(&d, r, 0, &kn, &ks);
+	dlt = d.m[0] * d.g / kn; /* equilibrium overlap */
+	d.x[2] = r - 1.5 * dlt;	 /* pressed half as much again: oscillates about it */
+	d.dt /= 10;
+	for (long k = 0; k < 200000 && np < 8; k++) {
+		double ke;
+		tw_dem_step(&d);
+		ke = tw_dem_kinetic(&d);
+		if (ke > ke_prev)
+			rising = 1;
+		else if (rising && ke < ke_prev) {
+			peaks[np++] = ke_prev; /* passing the equilibrium */
+			rising = 0;
+		}
+		ke_prev = ke;
+		last = ke;
+	}
+	(void)last;
+	assert_true(np >= 3);
+	*ratio = peaks[1] / peaks[0];
+	*drift = peaks[np - 1] / peaks[0];
+	tw_dem_free(&d);
+}
+
+static void local_damping_removes_its_share_each_half_cycle(void **state)
+{
+	double ratio, drift;
+
+	(void)state;
+	bounce(0.0, &ratio, &drift);
+	assert_near(drift, 1.0, 0.01); /* undamped: the energy stays */
+	bounce(0.7, &ratio, &drift);
+	assert_near(ratio, (1 - 0.7) / (1 + 0.7), 0.01);
+	bounce(0.3, &ratio, &drift);
+	assert_near(ratio, (1 - 0.3) / (1 + 0.3), 0.01);
+}
+
+static void neighbour_list_finds_every_pair(void **state)
+{
+	struct tw_dem d;
+	gsl_rng *rng = gsl_rng_alloc(gsl_rng_mt19937);
+	const int n = 800;
+	int listed = 0, brute = 0;
+
+	(void)state;
+	assert_int_equal(tw_dem_alloc(&d, n, 1), 0);
+	for (int i = 0; i < n; i++) {
+		d.r[i] = 1e-3 + 4e-3 * gsl_rng_uniform(rng);
+		for (int c = 0; c < 3; c++)
+			d.x[3 * i + c] = 0.08 * gsl_rng_uniform(rng);
+	}
+	d.skin = 0.5e-3;
+	assert_int_equal(tw_dem_neighbours(&d), 0);
+	for (int i = 0; i < n; i++)
+		for (int j = i + 1; j < n; j++) {
+			double q = 0, cut = d.r[i] + d.r[j] + d.skin;
+			for (int c = 0; c < 3; c++)
+				q += (d.x[3 * i + c] - d.x[3 * j + c]) * (d.x[3 * i + c] - d.x[3 * j + c]);
+			if (q < cut * cut) {
+				int found = 0;
+				brute++;
+				for (int k = d.nb_start[i]; k < d.nb_start[i + 1]; k++)
+					found |= d.nb_j[k] == j;
+				assert_true(found);
+			}
+		}
+	listed = d.nb_n;
+	assert_int_equal(listed, brute);
+	gsl_rng_free(rng);
+	tw_dem_free(&d);
+}
+
+int main(void)
+{
+	const struct CMUnitTest tests[] = {
+		cmocka_unit_test(two_spheres_follow_the_linear_contact_law),
+		cmocka_unit_test(shear_grows_as_ks_slip_until_coulomb),
+		cmocka_unit_test(local_damping_removes_its_share_each_half_cycle),
+		cmocka_unit_test(neighbour_list_finds_every_pair),
+	};
+	return cmocka_run_group_tests(tests, NULL, NULL);
+}
