@@ -1,0 +1,156 @@
+"""The twin (issue 5): `tcrig twin` and its JSON, the free rows of RIG.md reproduced at both
+gauges, all three intervals and all mixtures, bad input refused with a clear message, ParaView
+files read back, the twin as the simulated rig's truth model, and a small DEM composite from an
+empty packing cache."""
+import json
+import os
+import xml.etree.ElementTree as ET
+
+import h5py
+import numpy as np
+
+from tcrig_test import TempDirTest, run
+
+# RIG.md Table 3, free rows (10^-6/°C) at 10->0, 10->-10, 10->-20 °C
+FREE = {
+    "SMA13": {"free-1/5": [36.2, 41.0, 42.8], "free-3/5": [32.3, 37.8, 39.5]},
+    "AC16": {"free-1/5": [29.3, 32.8, 38.7], "free-3/5": [26.6, 27.7, 29.8]},
+    "AC20": {"free-1/5": [25.3, 26.6, 31.0], "free-3/5": [21.1, 20.9, 23.6]},
+}
+FINALS = [0.0, -10.0, -20.0]
+
+
+class TwinCommand(TempDirTest):
+    def twin(self, *args, check=0):
+        return run(["twin", "--rig", self.rig, "--cache", self.path("cache")] + list(args),
+                   check=check)
+
+    def test_json_is_the_issue_s_object(self):
+        p = self.twin("--gravel", "linear", "--json")
+        o = json.loads(p.stdout)
+        self.assertEqual(set(o), {"mixture", "final_C", "gravel", "effects", "alpha", "R",
+                                  "particles", "wall_s"})
+        self.assertEqual(o["mixture"], "SMA13")
+        self.assertEqual(o["final_C"], -20.0)
+        self.assertEqual(o["gravel"], "linear")
+        self.assertEqual(o["effects"], ["alpha_T"])
+        self.assertEqual(set(o["alpha"]), {"free-1/5", "free-3/5", "composite-1/5",
+                                           "composite-3/5"})
+        self.assertEqual(o["particles"], 0)
+        self.assertGreater(o["wall_s"], 0)
+        # α and R as RIG.md defines them: R from the means of the free and composite gauges
+        a = o["alpha"]
+        a1 = (a["free-1/5"] + a["free-3/5"]) / 2
+        a2 = (a["composite-1/5"] + a["composite-3/5"]) / 2
+        self.assertAlmostEqual(o["R"], (a1 - a2) / a1, places=6)
+
+    def test_free_rows_within_2_percent_everywhere(self):
+        """Both gauges, three intervals, three mixtures: the shipped alpha_T reproduces them.
+        The gravel is off ("none", heat only) since the free beam does not see it."""
+        for mix, rows in FREE.items():
+            for k, final in enumerate(FINALS):
+                p = self.twin("--mixture", mix, "--final", str(final), "--gravel", "none",
+                              "--json")
+                o = json.loads(p.stdout)
+                for g in ("free-1/5", "free-3/5"):
+                    self.assertLess(abs(o["alpha"][g] - rows[g][k]) / rows[g][k], 0.02,
+                                    "%s %s 10->%g: %.2f vs %.1f" % (mix, g, final,
+                                                                     o["alpha"][g], rows[g][k]))
+
+    def test_without_alpha_T_the_coefficient_is_constant(self):
+        a = [json.loads(self.twin("--gravel", "none", "--effects", "", "--final", str(f),
+                                  "--json").stdout)["alpha"]["free-1/5"] for f in (0, -20)]
+        self.assertAlmostEqual(a[0], a[1], delta=0.01)
+
+    def test_bad_input_is_refused_with_its_name(self):
+        p = self.twin("--effects", "alpha_T,warp_drive", check=2)
+        self.assertIn('no effect "warp_drive"', p.stderr)
+        self.assertIn("alpha_T", p.stderr)
+        p = self.twin("--gravel", "sand", check=2)
+        self.assertIn("--gravel sand", p.stderr)
+        self.edit("twin.conf", "zone_mm = 5.0;", "zone_mm = -5.0;")
+        p = self.twin(check=2)
+        line = self.line_of("twin.conf", "zone_mm = -5.0;")
+        self.assertIn("twin.conf:%d: twin.zone_mm: expected a number in [0.5, 50] mm" % line,
+                      p.stderr)
+
+    def test_vtk_files_over_time(self):
+        out = self.path("vtk")
+        self.twin("--gravel", "linear", "--final", "0", "--vtk", out)
+        pvd = ET.parse(os.path.join(out, "twin.pvd")).getroot()
+        sets = pvd.findall(".//DataSet")
+        times = sorted({float(d.get("timestep")) for d in sets})
+        self.assertEqual(times[0], 0.0)
+        self.assertGreaterEqual(len(times), 10)
+        for d in sets:
+            self.assertTrue(os.path.exists(os.path.join(out, d.get("file"))), d.get("file"))
+        last = max(d.get("file") for d in sets if d.get("file").startswith("composite_"))
+        grid = ET.parse(os.path.join(out, last)).getroot()
+        piece = grid.find(".//Piece")
+        npts = int(piece.get("NumberOfPoints"))
+        disp = [a for a in grid.iter("DataArray") if a.get("Name") == "displacement"][0]
+        u = np.array(disp.text.split(), dtype=float).reshape(npts, 3)
+        # the composite has contracted: the beam's far end moved towards the middle
+        self.assertLess(u[:, 0].min(), -1e-5)
+        names = {a.get("Name") for a in grid.iter("DataArray")}
+        self.assertTrue({"displacement", "strain", "eigenstrain", "material"} <= names)
+
+
+class TwinAsTruth(TempDirTest):
+    TRUTH = "twin"
+
+    def test_simulated_rig_samples_the_twin(self):
+        # the continuum gravel for speed; the shipped twin.conf is DEM
+        self.edit("twin.conf", 'gravel_model = "dem";', 'gravel_model = "linear";')
+        out = self.path("s.h5")
+        p = run(["run", "--sim", "--speed", "max", "--final", "0", "--quiet", "-o", out, "-c",
+                 self.rig], check=0)
+        self.assertIn("free", p.stdout)
+        with h5py.File(out, "r") as f:
+            v = f["acq/values"][:]
+            t = f["acq/time"][:]
+        # free beam at 10 -> 0 °C: the twin's α, as RIG.md's row
+        end = t > t[-1] - 60
+        base = (t > 10800 - 60) & (t <= 10800)
+        a = (v[end, 0].mean() - v[base, 0].mean()) / (v[end, 5].mean() - v[base, 5].mean())
+        self.assertAlmostEqual(a, 36.2, delta=0.02 * 36.2)
+        # the gravel (under the composite's beam) lags the air during the ramp
+        ramp_end = int(np.searchsorted(t, 10800 + 3600))
+        self.assertGreater(v[ramp_end, 7], v[ramp_end, 8] + 0.5)
+
+    def test_truth_by_path_to_a_twin_style_config(self):
+        self.edit("twin.conf", 'gravel_model = "dem";', 'gravel_model = "mc";')
+        alt = os.path.join(self.cfgdir, "twin-linear.conf")
+        with open(os.path.join(self.cfgdir, "twin.conf"), encoding="utf-8") as f:
+            text = f.read().replace('gravel_model = "mc";', 'gravel_model = "linear";')
+        with open(alt, "w", encoding="utf-8") as f:
+            f.write(text)
+        self.edit("rig.conf", 'truth = "twin";', 'truth = "%s";' % alt)
+        out = self.path("p.h5")
+        run(["run", "--sim", "--speed", "max", "--final", "0", "--quiet", "-o", out, "-c",
+             self.rig], check=0)
+        with h5py.File(out, "r") as f:
+            self.assertEqual(f["acq/values"].shape[0], 7 * 3600 + 1)
+        self.edit("rig.conf", 'truth = "%s";' % alt, 'truth = "%s";' % self.path("none.conf"))
+        p = run(["run", "--sim", "--speed", "max", "--final", "0", "--quiet", "-o", out, "-c",
+                 self.rig], check=2)
+        self.assertIn("none.conf: cannot read the twin's configuration", p.stderr)
+
+
+class TwinDem(TempDirTest):
+    def test_small_dem_composite_from_an_empty_cache(self):
+        """A coarse DEM (size cut 13.2 mm): the packing is made, cached, and used again."""
+        cache = self.path("cache")
+        args = ["twin", "--rig", self.rig, "--cache", cache, "--gravel", "dem", "--size-cut",
+                "13.2", "--final", "0", "--json"]
+        p = run(args, check=0)
+        o = json.loads(p.stdout)
+        self.assertGreater(o["particles"], 200)
+        self.assertIn("making the gravel packing", p.stderr)
+        self.assertTrue(all(np.isfinite(list(o["alpha"].values()))))
+        files = os.listdir(cache)
+        self.assertEqual(len(files), 1)
+        self.assertRegex(files[0], r"^packing-[0-9a-f]{16}\.bin$")
+        p2 = run(args, check=0)
+        self.assertNotIn("making the gravel packing", p2.stderr)
+        self.assertEqual(json.loads(p2.stdout)["alpha"], o["alpha"])
