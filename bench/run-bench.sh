@@ -4,6 +4,11 @@ set -eu
 cd "$(dirname "$0")/.."
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
+# the spine's figures are of the run itself: the simple truth model (the shipped default is the
+# FDM-DEM twin, measured below)
+mkdir -p "$tmp/cfg"
+cp -r config/program config/materials config/twin.conf "$tmp/cfg/"
+sed 's|truth = "twin";|truth = "simple";|' config/rig.conf >"$tmp/cfg/rig.conf"
 
 # best of n wall times of a command, in seconds
 best_of() {
@@ -21,18 +26,18 @@ best_of() {
 	echo "$best"
 }
 
-w=$(best_of 3 ./build/tcrig run --sim --speed max --final -20 --quiet --no-twin -o "$tmp/s.h5" -c config/rig.conf)
+w=$(best_of 3 ./build/tcrig run --sim --speed max --final -20 --quiet --no-twin -o "$tmp/s.h5" -c "$tmp/cfg/rig.conf")
 echo "run: 9-hour -20 °C simulated test at 1 Hz, --speed max, simple truth, no twin: $w s (best of 3)"
 
 # the twin's own end-of-run line goes to stderr
 quiet() { "$@" 2>/dev/null; }
-w=$(best_of 3 quiet ./build/tcrig run --sim --speed max --final -20 --quiet -o "$tmp/s.h5" -c config/rig.conf)
+w=$(best_of 3 quiet ./build/tcrig run --sim --speed max --final -20 --quiet -o "$tmp/s.h5" -c "$tmp/cfg/rig.conf")
 echo "run: the same with the twin alongside (simple predictor), flags on: $w s (best of 3)"
 w=$(best_of 3 quiet ./build/tcrig report "$tmp/s.h5" -o "$tmp/r.html")
 echo "report: a 9-hour session to one self-contained HTML file: $w s (best of 3), $(wc -c <"$tmp/r.html") bytes"
 # the bus path end to end: tcrig bridge on a pseudo-terminal into tcrig run over slcan
 sed -e 's|source = "sim";|source = "slcan";|' -e "s|tty = \"/dev/ttyACM0\";|tty = \"$tmp/tty\";|" \
-	config/rig.conf >"$tmp/rig-slcan.conf"
+	"$tmp/cfg/rig.conf" >"$tmp/rig-slcan.conf"
 cp -r config/program config/materials "$tmp/"
 s=$(date +%s.%N)
 ./build/tcrig bridge -c "$tmp/rig-slcan.conf" --sim --speed max --slcan "$tmp/tty" --pty --quiet &
@@ -43,3 +48,11 @@ while [ ! -e "$tmp/tty" ] && [ $i -lt 200 ]; do sleep 0.01; i=$((i + 1)); done
 wait $bridge
 e=$(date +%s.%N)
 awk -v s="$s" -v e="$e" 'BEGIN { printf "bus: 9-hour -20 °C test, tcrig bridge --speed max over a pty into tcrig run over slcan: %.2f s\n", e - s }'
+
+# ---- the twin (issue 5): the whole 9-hour -20 °C program, per gravel model ----------------------
+for g in linear mc dem; do
+	o=$(./build/tcrig twin --gravel "$g" --json 2>/dev/null)
+	echo "twin: 9-hour -20 °C program, gravel $g: $(echo "$o" | /usr/bin/python3 -c 'import json,sys; o=json.load(sys.stdin); print("%.2f s wall, R %.3f, %d particles" % (o["wall_s"], o["R"], o["particles"]))')"
+done
+w=$(best_of 1 quiet ./build/tcrig run --sim --speed max --final -20 --quiet -o "$tmp/t.h5" -c config/rig.conf)
+echo "run: 9-hour -20 °C simulated test whose gauges sample the twin (DEM gravel, the shipped default): $w s"
