@@ -18,6 +18,7 @@ static void usage(FILE *f)
 	fprintf(f, "usage: tcrig twin [-c twin.conf] [--rig rig.conf] [--mixture SMA13|AC16|AC20]\n"
 		   "                  [--final T] [--gravel dem|linear|mc] [--effects a,b] [--json]\n"
 		   "                  [--vtk DIR] [--zone MM] [--size-cut MM] [--cache DIR]\n"
+		   "                  [--set dem.contact_modulus_MPa=V ...]\n"
 		   "       tcrig twin --calibrate [-c twin.conf] [--gravel G]\n"
 		   "       tcrig twin --triaxial [--json]\n"
 		   "       tcrig twin --fit-alpha [--mixture M]\n"
@@ -53,7 +54,7 @@ static int parse_args(int argc, char **argv, struct twin_args *a)
 		{"size-cut", required_argument, NULL, 's'}, {"cache", required_argument, NULL, 'C'},
 		{"calibrate", no_argument, NULL, 'K'},	   {"triaxial", no_argument, NULL, 'T'},
 		{"effects-list", no_argument, NULL, 'L'},  {"quiet", no_argument, NULL, 'q'},
-		{"fit-alpha", no_argument, NULL, 'A'},
+		{"fit-alpha", no_argument, NULL, 'A'},	   {"set", required_argument, NULL, 'S'},
 		{"help", no_argument, NULL, 'h'},	   {NULL, 0, NULL, 0}};
 	int c;
 	char *end;
@@ -118,6 +119,20 @@ static int parse_args(int argc, char **argv, struct twin_args *a)
 		case 'A':
 			a->fit_alpha = 1;
 			break;
+		case 'S': {
+			char *eq = strchr(optarg, '=');
+			if (!eq || a->o.nset >= 4)
+				return tc_err(-EINVAL, "--set %s: expected NAME=VALUE (at most four), e.g. "
+						       "dem.contact_modulus_MPa=500",
+					      optarg);
+			*eq = '\0';
+			a->o.set_name[a->o.nset] = optarg;
+			a->o.set_value[a->o.nset] = strtod(eq + 1, &end);
+			if (end == eq + 1 || *end)
+				return tc_err(-EINVAL, "--set %s: expected a number after =", optarg);
+			a->o.nset++;
+			break;
+		}
 		case 'q':
 			a->o.quiet = 1;
 			break;

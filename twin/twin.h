@@ -157,7 +157,7 @@ struct tc_triaxial_result {
 	double confining_kPa[3];
 	double peak_deviator_kPa[3];
 	double E_MPa[3];	/* secant modulus at 50 % of the peak (E50) */
-	double E_mean_MPa;
+	double E_mean_MPa;	/* the median of the three */
 	double friction_deg, cohesion_kPa; /* Mohr–Coulomb envelope through the peaks */
 	int particles;
 	double wall_s;

@@ -1,3 +1,201 @@
-/* placeholder */
+/*
+ * twin_triaxial.c - a check of the DEM gravel against the lab, as the study made it: a
+ * simulated triaxial test of a sample of the packing (the same gradation, size cut, contact
+ * model and calibrated modulus) at the confining stresses 27.6, 68.9 and 103.4 kPa. The
+ * sample is a cube of spheres compacted frictionlessly to the confining stress; then the
+ * friction comes on, the side walls hold the confining stress by servo, and the top platen
+ * moves down at a slow constant rate (frictionless platens). Reported: the peak deviator, the
+ * secant modulus at half the peak (E50) and the Mohr–Coulomb envelope through the peaks
+ * (σ1 = N σ3 + 2c√N, sin φ = (N − 1)/(N + 1)).
+ */
 #include "twin_internal.h"
-int tc_twin_triaxial(const struct tc_config *rig, const struct tc_twin_opts *o, struct tc_triaxial_result *res, FILE *log) { (void)rig; (void)o; (void)res; (void)log; return tc_err(-ENOSYS, "not yet"); }
+
+#include <gsl/gsl_fit.h>
+#include <gsl/gsl_rng.h>
+#include <stdlib.h>
+#include <string.h>
+
+static double wall_stress(const struct tw_dem *d, int k)
+{
+	int ax = k >> 1, a = (ax + 1) % 3, b = (ax + 2) % 3;
+	double area = (d->hi[a] - d->lo[a]) * (d->hi[b] - d->lo[b]);
+
+	return d->wall_force[k] / area;
+}
+
+/* Side walls (x, y) follow the confining stress; returns the largest relative error. */
+static double servo(struct tw_dem *d, double s3, double step)
+{
+	double worst = 0;
+
+	for (int k = 0; k < 4; k++) {
+		double s = wall_stress(d, k), e = (s - s3) / s3;
+		double mv = step * (e > 1 ? 1 : e < -1 ? -1 : e);
+
+		if (k & 1)
+			d->hi[k >> 1] += mv;
+		else
+			d->lo[k >> 1] -= mv;
+		if (fabs(e) > worst)
+			worst = fabs(e);
+	}
+	return worst;
+}
+
+static int one_test(const struct tw_cfg *c, double side, double s3, struct tw_dem *d,
+		    double *qpeak, double *E50, FILE *log)
+{
+	double *rf = NULL, vs = 0, H0, q[4000], ea[4000];
+	int n, rc, nrec = 0;
+	gsl_rng *rng;
+
+	rc = tw_gradation_radii(c, 0.62 * side * side * side, c->seed + 11, &rf, &n);
+	if (rc < 0)
+		return rc;
+	rc = tw_dem_alloc(d, n, c->threads);
+	if (rc < 0) {
+		free(rf);
+		return rc;
+	}
+	rng = gsl_rng_alloc(gsl_rng_mt19937);
+	gsl_rng_set(rng, (unsigned long)c->seed + 12);
+	for (int k = 0; k < 3; k++) {
+		d->lo[k] = 0;
+		d->hi[k] = side;
+		d->wall_on[2 * k] = d->wall_on[2 * k + 1] = 1;
+	}
+	/* loose random placement at 0.5 of the size, then growth without friction */
+	{
+		int placed = 0;
+		for (int i = 0; i < n; i++) {
+			for (int attempt = 0; attempt < 5000; attempt++) {
+				int ok = 1;
+				double p[3], ri = 0.5 * rf[i];
+				for (int k = 0; k < 3; k++)
+					p[k] = ri + (side - 2 * ri) * gsl_rng_uniform(rng);
+				for (int j = 0; j < placed && ok; j++) {
+					double dd = 0, rr = ri + 0.5 * rf[j];
+					for (int k = 0; k < 3; k++)
+						dd += (p[k] - d->x[3 * j + k]) * (p[k] - d->x[3 * j + k]);
+					ok = dd >= rr * rr;
+				}
+				if (ok) {
+					memcpy(d->x + 3 * i, p, sizeof(p));
+					placed++;
+					break;
+				}
+			}
+			if (placed != i + 1) {
+				gsl_rng_free(rng);
+				free(rf);
+				tw_dem_free(d);
+				return tc_err(-EAGAIN, "triaxial: cannot place the sample's particles");
+			}
+		}
+	}
+	gsl_rng_free(rng);
+	d->E = c->contact_modulus;
+	d->kn_ks = c->kn_ks;
+	d->damp = c->damping;
+	d->mu = 0;
+	d->mu_wall = 0;
+	d->g = 0;
+	d->skin = 0.2 * rf[n - 1];
+	/* isotropic compaction to σ3: grow the radii, then the walls by servo */
+	for (int stage = 1; stage <= 20; stage++) {
+		double sc = 0.5 + 0.5 * stage / 20.0;
+		for (int i = 0; i < n; i++)
+			d->r[i] = rf[i] * sc;
+		tw_dem_masses(d, c->dem_density, 1);
+		tw_dem_neighbours(d);
+		tw_dem_cycle(d, 1e-2, 50, 300);
+	}
+	for (int it = 0; it < 20000; it++) {
+		double e = servo(d, s3, 2e-4 * rf[n - 1]), ezz;
+		ezz = (wall_stress(d, 5) - s3) / s3;
+		d->hi[2] += 2e-4 * rf[n - 1] * (ezz > 1 ? 1 : ezz < -1 ? -1 : ezz);
+		if (tw_dem_step(d) < 1e-4 && e < 0.01 && fabs(ezz) < 0.01 && it > 500)
+			break;
+	}
+	for (int i = 0; i < n; i++)
+		vs += 4.0 / 3 * M_PI * d->r[i] * d->r[i] * d->r[i];
+	/* shear: friction on, the platen down at a slow constant strain rate */
+	d->mu = c->friction;
+	H0 = d->hi[2] - d->lo[2];
+	*qpeak = 0;
+	for (int it = 0; it < 40000; it++) {
+		double strain = (H0 - (d->hi[2] - d->lo[2])) / H0, s1, dq;
+
+		servo(d, s3, 2e-4 * rf[n - 1]);
+		d->hi[2] -= 2.5e-6 * H0;
+		tw_dem_step(d);
+		s1 = 0.5 * (wall_stress(d, 4) + wall_stress(d, 5));
+		dq = s1 - s3;
+		if (it % 10 == 0 && nrec < 4000) {
+			q[nrec] = dq;
+			ea[nrec] = strain;
+			nrec++;
+		}
+		if (dq > *qpeak)
+			*qpeak = dq;
+		if (strain > 0.08)
+			break;
+	}
+	/* E50: the secant to half the peak (smoothed over a few records) */
+	*E50 = NAN;
+	for (int k = 3; k < nrec; k++) {
+		double qs = (q[k] + q[k - 1] + q[k - 2] + q[k - 3]) / 4;
+		if (qs >= *qpeak / 2) {
+			*E50 = qs / ((ea[k] + ea[k - 3]) / 2);
+			break;
+		}
+	}
+	if (log)
+		fprintf(log, "tcrig: twin: triaxial at %.1f kPa: %d particles, porosity %.3f, peak "
+			     "deviator %.1f kPa, E50 %.1f MPa\n",
+			s3 / 1e3, n, 1 - vs / (side * side * H0), *qpeak / 1e3, *E50 / 1e6);
+	free(rf);
+	return n;
+}
+
+int tc_twin_triaxial(const struct tc_config *rig, const struct tc_twin_opts *o,
+		     struct tc_triaxial_result *res, FILE *log)
+{
+	static const double s3[3] = {27.6e3, 68.9e3, 103.4e3};
+	struct tw_cfg c;
+	double w0 = tc_wall_now(), x[3], y[3], c0, c1, cov00, cov01, cov11, ss, Esum = 0;
+	int rc = tw_cfg_load(&c, rig, o);
+
+	memset(res, 0, sizeof(*res));
+	if (rc < 0)
+		return rc;
+	res->n = 3;
+	for (int i = 0; i < 3; i++) {
+		struct tw_dem d;
+		double qp, E50;
+		/* a cube four of the largest particles wide */
+		rc = one_test(&c, 4 * c.dmax, s3[i], &d, &qp, &E50, log);
+		tw_dem_free(&d);
+		if (rc < 0)
+			return rc;
+		res->particles = rc;
+		res->confining_kPa[i] = s3[i] / 1e3;
+		res->peak_deviator_kPa[i] = qp / 1e3;
+		res->E_MPa[i] = E50 / 1e6;
+		Esum += E50 / 1e6;
+		x[i] = s3[i];
+		y[i] = s3[i] + qp;
+	}
+	/* the median: the lowest confinement's secant is the noisiest */
+	{
+		double a = res->E_MPa[0], b = res->E_MPa[1], cc = res->E_MPa[2];
+		res->E_mean_MPa = a > b ? (b > cc ? b : (a > cc ? cc : a)) : (a > cc ? a : (b > cc ? cc : b));
+	}
+	(void)Esum;
+	gsl_fit_linear(x, 1, y, 1, 3, &c0, &c1, &cov00, &cov01, &cov11, &ss);
+	/* σ1 = N σ3 + 2 c √N */
+	res->friction_deg = asin((c1 - 1) / (c1 + 1)) * 180 / M_PI;
+	res->cohesion_kPa = c0 / (2 * sqrt(c1)) / 1e3;
+	res->wall_s = tc_wall_now() - w0;
+	return 0;
+}
