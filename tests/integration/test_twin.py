@@ -9,7 +9,7 @@ import xml.etree.ElementTree as ET
 import h5py
 import numpy as np
 
-from tcrig_test import TempDirTest, run
+from tcrig_test import TCRIG_SAN, TempDirTest, run
 
 # RIG.md Table 3, free rows (10^-6/°C) at 10->0, 10->-10, 10->-20 °C
 FREE = {
@@ -94,6 +94,17 @@ class TwinCommand(TempDirTest):
         self.assertLess(u[:, 0].min(), -1e-5)
         names = {a.get("Name") for a in grid.iter("DataArray")}
         self.assertTrue({"displacement", "strain", "eigenstrain", "material"} <= names)
+
+
+class TwinUnderSanitizers(TempDirTest):
+    def test_whole_program_clean_under_asan_and_ubsan(self):
+        p = run(["twin", "--rig", self.rig, "--gravel", "mc", "--final", "0", "--json"],
+                binary=TCRIG_SAN, env={"ASAN_OPTIONS": "detect_leaks=1:abort_on_error=1"},
+                check=0)
+        self.assertNotIn("AddressSanitizer", p.stderr)
+        self.assertNotIn("runtime error", p.stderr)
+        o = json.loads(p.stdout)
+        self.assertAlmostEqual(o["alpha"]["free-1/5"], 36.2, delta=0.02 * 36.2)
 
 
 class TwinAsTruth(TempDirTest):
