@@ -250,6 +250,10 @@ static void print_human(const struct tc_config *cfg, const struct tc_twin_info *
 		printf(" %10.2f %+8.3f", cfg->mixture.ref.R[k], res->R - cfg->mixture.ref.R[k]);
 	printf("\n  %d mechanics steps, %ld solver iterations, %.2f s wall\n", res->steps,
 	       res->iterations, res->wall_s);
+	if (info->gravel == TC_GRAVEL_DEM)
+		printf("  DEM: %d interlayer bonds (largest stress carried %.3g MPa), worst "
+		       "unbalanced-force ratio of a step %.2g, packing %s\n",
+		       info->bonds, info->max_bond_MPa, info->worst_ratio, info->packing);
 }
 
 static void print_json(const struct tc_config *cfg, const struct tc_twin_info *info,
