@@ -22,8 +22,9 @@
  *    u ← u + K⁻¹ R(u) on the exact residual (opening, sliding, bond breakage), accelerated by
  *    Anderson mixing, to an unbalanced-force ratio (mean unbalanced force over mean contact
  *    force, PFC's `ratio`); if contacts change state a lot the tangent is refactored. This is
- *    the static equilibrium that cycling with local damping converges to, reached in a few
- *    solves instead of thousands of cycles (tests/unit/test_twin_dem.c compares them).
+ *    the static equilibrium that cycling with local damping converges to, reached in tens of
+ *    solves instead of thousands of cycles. TCRIG_TWIN_DEBUG=1 prints each step's iterations
+ *    and ratio.
  */
 #include "twin_dem_couple.h"
 
@@ -66,7 +67,6 @@ struct tw_demc {
 	double z0;		/* the mould's bottom */
 	int ndof, nbeq;
 	struct tw_sparse K;
-	int *kmap_pos;		/* (unused) */
 	double *u, *R, *R0, *du, *tmp;
 	double *fc;		/* contact forces on the dofs at the last evaluation */
 	double mean_fc;
@@ -575,49 +575,6 @@ int tw_demc_create(struct tw_demc **out, struct tw_specimen *sp)
 	}
 	/* the packing's own imbalance at rest is not the beam's doing */
 	contact_forces(d, d->u, d->R0);
-	if (getenv("TCRIG_TWIN_CHECK")) {
-		/* directional derivative of the residual against the assembled stiffness */
-		double *q = calloc((size_t)d->ndof, sizeof(double)), *r1 = calloc((size_t)d->ndof, 8),
-		       *r0 = calloc((size_t)d->ndof, 8), *kq = calloc((size_t)d->ndof, 8), e = 1e-9;
-		double err[4] = {0}, nrm[4] = {0}, smu = d->mu, smw = d->mu_wall;
-		if (getenv("TCRIG_TWIN_CHECK")[0] == '2')
-			d->mu = d->mu_wall = 1e9;
-		for (int k = 0; k < d->ndof; k++)
-			q[k] = ((k * 7919) % 1000) / 1000.0 - 0.5;
-		tw_fd_rhs(&d->fd);
-		residual(d, d->u, r0);
-		for (int k = 0; k < d->ndof; k++)
-			d->u[k] = e * q[k];
-		residual(d, d->u, r1);
-		memset(d->u, 0, (size_t)d->ndof * 8);
-		tw_sp_matvec(&d->K, q, kq);
-		for (int k = 0; k < d->ndof; k++) {
-			int g = k >= 6 * d->np ? 3 : (k % 6 < 3 ? 0 : 1);
-			double dr = (r1[k] - r0[k]) / e;
-			err[g] += (dr + kq[k]) * (dr + kq[k]);
-			nrm[g] += kq[k] * kq[k];
-		}
-		fprintf(stderr, "check: rel err transl %.3e rot %.3e beam %.3e\n",
-			sqrt(err[0] / nrm[0]), sqrt(err[1] / nrm[1]), sqrt(err[3] / nrm[3]));
-		free(q), free(r1), free(r0), free(kq);
-		d->mu = smu, d->mu_wall = smw;
-		{
-			int slip = 0, open = 0, closed = 0;
-			for (int k = 0; k < d->nc; k++) {
-				struct cont *c = &d->c[k];
-				double ft = sqrt(c->ft0[0] * c->ft0[0] + c->ft0[1] * c->ft0[1] +
-						 c->ft0[2] * c->ft0[2]);
-				if (c->fn0 > 0) {
-					closed++;
-					if (ft >= 0.999 * d->mu * c->fn0)
-						slip++;
-				} else
-					open++;
-			}
-			fprintf(stderr, "check: %d closed, %d at the friction limit, %d near\n",
-				closed, slip, open);
-		}
-	}
 	*out = d;
 	return 0;
 }
@@ -683,43 +640,11 @@ int tw_demc_solve(struct tw_demc *d, double t, double dt)
 	tw_fd_rhs(&d->fd);
 	for (it = 1; it <= cf->dem_max_iter; it++) {
 		ratio = residual(d, d->u, d->R);
-		if (getenv("TCRIG_TWIN_DEBUG2")) {
-			double rp = 0, rr = 0, rb = 0;
-			int nopen = 0, nslip = 0, nchg = 0;
-			for (int q = 0; q < 6 * d->np; q++)
-				if (q % 6 < 3)
-					rp += fabs(d->R[q]);
-				else
-					rr += fabs(d->R[q]);
-			for (int q = 6 * d->np; q < d->ndof; q++)
-				rb += fabs(d->R[q]);
-			for (int k = 0; k < d->nc; k++) {
-				nopen += d->c[k].open;
-				nslip += d->c[k].slip;
-				nchg += d->c[k].open != (d->c[k].fn0 <= 0);
-			}
-			fprintf(stderr, "  it %d ratio %.3e mean contact %.3g |R| part %.3g rot %.3g beam %.3g "
-					"open %d (changed %d) slip %d\n",
-				it, ratio, d->mean_fc, rp, rr, rb, nopen, nchg, nslip);
-		}
 		if (ratio < cf->dem_tol && it > 1)
 			break;
 		rc = tw_sp_solve(&d->K, d->R, d->du);
 		if (rc < 0)
 			return rc;
-		if (getenv("TCRIG_TWIN_DEBUG2")) {
-			double mx = 0, mb = 0;
-			int im = 0;
-			for (int q = 0; q < 6 * d->np; q++)
-				if (fabs(d->du[q]) > mx && q % 6 < 3)
-					mx = fabs(d->du[q]), im = q;
-			for (int q = 6 * d->np; q < n; q++)
-				if (fabs(d->du[q]) > mb)
-					mb = fabs(d->du[q]);
-			fprintf(stderr, "    max du particle %.3g m (particle %d r %.3g), beam %.3g m, "
-					"R there %.3g\n",
-				mx, im / 6, d->r[im / 6], mb, d->R[im]);
-		}
 		/* Anderson mixing on the fixed point u -> u + K⁻¹ R(u) */
 		{
 			double *F = d->du; /* the fixed-point residual */
