@@ -184,5 +184,6 @@ int tc_cmd_export(int argc, char **argv);
 int tc_cmd_control(int argc, char **argv);
 int tc_cmd_replay(int argc, char **argv);
 int tc_cmd_bridge(int argc, char **argv);
+int tc_cmd_twin(int argc, char **argv);
 
 #endif

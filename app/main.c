@@ -24,6 +24,7 @@ static const struct command commands[] = {
 	{"replay", tc_cmd_replay,
 	 "run a recording (a session, a candump log) again through the pipeline; --check it"},
 	{"bridge", tc_cmd_bridge, "run the CAN bridge's firmware loop here (simulated DM-YB1820)"},
+	{"twin", tc_cmd_twin, "run the coupled FDM-DEM twin along the program; calibrate it"},
 };
 
 static void usage(FILE *f)
