@@ -100,6 +100,10 @@ struct tc_effect_ops {
 	const struct tc_effect_param *param;
 	unsigned hooks;
 	int nstate; /* doubles of state per zone (stress_update) or per channel (measured) */
+	/* How many of the parameters, from the first, the diagnosis fits to a session (0: all);
+	 * the rest keep their configured values (e.g. gauge_drift's per-channel rates beyond the
+	 * session's channels, a reference temperature). */
+	int nfit;
 
 	/* Free thermal strain (µε, from T_ref) of the asphalt at T and depth fraction d (0 top,
 	 * 1 bottom); `base` is the strain of the model without this effect. */
