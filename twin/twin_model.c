@@ -138,20 +138,96 @@ static void specimen_sample(struct tw_specimen *sp)
 		sp->T_sensor[i] = sensor_T(sp, sp->s[i].where);
 }
 
+/* What a gauge reads between mechanics steps: its value at the last step plus its
+ * plane-section estimate's change since, scaled by the ratio of the last two steps. */
+static double carried_value(const struct tw_specimen *sp, int g, double theta)
+{
+	double d_last = sp->theta_mech[1][g] - sp->theta_mech[0][g];
+	double slope = 1.0;
+
+	if (sp->nmech >= 2 && fabs(d_last) > 1e-3)
+		slope = (sp->val_mech[1][g] - sp->val_mech[0][g]) / d_last;
+	if (slope < 0)
+		slope = 0;
+	if (slope > 1.5)
+		slope = 1.5;
+	return sp->val_mech[1][g] + slope * (theta - sp->theta_mech[1][g]);
+}
+
+static double max_change_C(struct tw_specimen *sp);
+
+/*
+ * Adaptive mechanics steps. Between steps a gauge carries its value along its plane-section
+ * estimate (carried_value); at a step the solved value shows how far that carried value had
+ * drifted: the step's error, which grows as the square of the change since the last step. The
+ * change that triggers the next step is set so that its error stays near STEP_TOL_UE, never
+ * finer than max_dT_C (the configured step: no more steps than that would make) nor more than
+ * STEP_MAX_X times coarser. When the air changes course
+ * (its mean rate since the last step departs from the last interval's by STEP_KINK_C_S, as at
+ * the end of the ramp) the steps start again from max_dT_C and step_s. The time between steps
+ * while the field moves at all grows and shrinks with the change, from step_s up to
+ * STEP_MAX_X times it.
+ */
+#define STEP_TOL_UE 0.25 /* µε: a quarter of the gauges' resolution */
+#define STEP_MAX_X 8.0
+#define STEP_KINK_C_S (1.0 / 3600)
+
+static void adapt_step(struct tw_specimen *sp, double change, double interval, double err)
+{
+	const struct tw_cfg *c = &sp->model->cfg;
+	double grow = err > 0 ? 0.9 * sqrt(STEP_TOL_UE / err) : 2.0, next;
+
+	if (grow > 2)
+		grow = 2;
+	if (grow < 0.5)
+		grow = 0.5;
+	next = change * grow;
+	if (next < c->max_dT)
+		next = c->max_dT;
+	if (next > STEP_MAX_X * c->max_dT)
+		next = STEP_MAX_X * c->max_dT;
+	sp->dT_next = next;
+	next = interval * grow;
+	if (next < c->step_s)
+		next = c->step_s;
+	if (next > STEP_MAX_X * c->step_s)
+		next = STEP_MAX_X * c->step_s;
+	sp->dt_next = next;
+}
+
 static int specimen_mech_step(struct tw_specimen *sp, double t)
 {
-	double dt = sp->nmech ? t - sp->t_mech[1] : 0;
-	int rc = tw_mech_solve(sp, t, dt);
+	double dt = sp->nmech ? t - sp->t_mech[1] : 0, pred[TC_MAX_CH], change = max_change_C(sp);
+	int known = sp->nmech >= 2, rc;
 
+	for (int g = 0; g < sp->ng; g++)
+		pred[g] = carried_value(sp, g, sp->theta_now[g]);
+	rc = tw_mech_solve(sp, t, dt);
 	if (rc < 0)
 		return rc;
 	sp->t_mech[0] = sp->t_mech[1];
 	memcpy(sp->val_mech[0], sp->val_mech[1], sizeof(sp->val_mech[0]));
 	memcpy(sp->theta_mech[0], sp->theta_mech[1], sizeof(sp->theta_mech[0]));
 	sp->t_mech[1] = t;
+	sp->air_mech[0] = sp->air_mech[1];
+	sp->air_mech[1] = sp->th.air;
 	tw_mech_gauges(sp, sp->val_mech[1]);
 	memcpy(sp->theta_mech[1], sp->theta_now, sizeof(sp->theta_now));
 	sp->nmech++;
+	if (known) {
+		double err = 0;
+
+		for (int g = 0; g < sp->ng; g++)
+			if (fabs(sp->val_mech[1][g] - pred[g]) > err)
+				err = fabs(sp->val_mech[1][g] - pred[g]);
+		sp->step_err = err;
+		if (err > sp->step_err_max)
+			sp->step_err_max = err;
+		if (getenv("TCRIG_TWIN_DEBUG"))
+			fprintf(stderr, "twin: specimen %d: step at t=%.0f, change %.3f °C, error %.3f µε\n",
+				sp->kind, t, change, err);
+		adapt_step(sp, change, dt, err);
+	}
 	return 0;
 }
 
@@ -190,7 +266,17 @@ static int specimen_advance(struct tw_specimen *sp, double t_from, double t_to, 
 		w1 = tc_wall_now();
 		sp->wall_thermal += w1 - w0;
 		ch = max_change_C(sp);
-		if (ch >= c->max_dT || (t - sp->t_mech[1] >= c->step_s - 1e-9 && ch >= 0.002)) {
+		if (sp->nmech >= 2 && (sp->dT_next > c->max_dT || sp->dt_next > c->step_s) &&
+		    t > sp->t_mech[1]) {
+			double r0 = (sp->air_mech[1] - sp->air_mech[0]) / (sp->t_mech[1] - sp->t_mech[0]);
+			double r1 = (air - sp->air_mech[1]) / (t - sp->t_mech[1]);
+
+			if (fabs(r1 - r0) > STEP_KINK_C_S) {
+				sp->dT_next = c->max_dT;
+				sp->dt_next = c->step_s;
+			}
+		}
+		if (ch >= sp->dT_next || (t - sp->t_mech[1] >= sp->dt_next - 1e-9 && ch >= 0.002)) {
 			int rc = specimen_mech_step(sp, t);
 			sp->wall_mech += tc_wall_now() - w1;
 			if (rc < 0)
@@ -213,6 +299,10 @@ static void specimen_reset(struct tw_specimen *sp)
 	memcpy(sp->theta_mech[1], sp->theta_now, sizeof(sp->theta_now));
 	sp->iterations = 0;
 	sp->steps = 0;
+	sp->dT_next = sp->model->cfg.max_dT;
+	sp->dt_next = sp->model->cfg.step_s;
+	sp->step_err = sp->step_err_max = 0;
+	sp->air_mech[0] = sp->air_mech[1] = sp->model->T0;
 	sp->wall_thermal = sp->wall_mech = 0;
 }
 
@@ -462,16 +552,8 @@ static void compute_values(struct tw_model *m, double t, double *v)
 
 		for (int g = 0; g < sp->ng; g++) {
 			double th = sp->theta_now[g] + f * (sp->theta_now[g] - sp->theta_prev[g]);
-			double d_last = sp->theta_mech[1][g] - sp->theta_mech[0][g];
-			double slope = 1.0;
 
-			if (sp->nmech >= 2 && fabs(d_last) > 1e-3)
-				slope = (sp->val_mech[1][g] - sp->val_mech[0][g]) / d_last;
-			if (slope < 0)
-				slope = 0;
-			if (slope > 1.5)
-				slope = 1.5;
-			v[sp->g[g].ch] = sp->val_mech[1][g] + slope * (th - sp->theta_mech[1][g]);
+			v[sp->g[g].ch] = carried_value(sp, g, th);
 		}
 		for (int k = 0; k < sp->ns; k++) {
 			double T = sp->T_sensor[k];
