@@ -325,26 +325,35 @@ static int need_rebuild(const struct tw_dem *d)
 
 /* ---- forces ---------------------------------------------------------------------------------- */
 
-/* Forces of pairs with i in [i0, i1). Forces on particles >= gsplit go to ghost (if not NULL). */
+/* Forces of pairs with i in [i0, i1). Forces on particles >= gsplit go to ghost (if not NULL).
+ * The arrays are read through restrict locals (a store to a force cannot change a position, a
+ * stiffness or the list), so that the loop keeps them in registers; the arithmetic is the
+ * contact law's, term by term. */
 static void pair_forces(struct tw_dem *d, int i0, int i1, int gsplit, double *ghost, double *con,
 			int *ncon)
 {
-	const double *x = d->x, *v = d->v, *w = d->w, *r = d->r;
-	double *f = d->f, *tq = d->tq, dt = d->dt, E = d->E * M_PI, kr = 1.0 / d->kn_ks;
-	double mu = d->mu, csum = 0;
+	const double *restrict x = d->x, *restrict v = d->v, *restrict w = d->w, *restrict r = d->r;
+	const double *restrict knl = d->nb_kn;
+	const int *restrict start = d->nb_start, *restrict nbj = d->nb_j;
+	double *restrict f = d->f, *restrict tq = d->tq, *restrict ftl = d->nb_ft;
+	const double dt = d->dt, kr = 1.0 / d->kn_ks, mu = d->mu;
+	double csum = 0;
 	int nc = 0;
 
 	for (int i = i0; i < i1; i++) {
 		const double xi = x[3 * i], yi = x[3 * i + 1], zi = x[3 * i + 2], ri = r[i];
+		const double vix = v[3 * i], viy = v[3 * i + 1], viz = v[3 * i + 2];
+		const double wix = w[3 * i], wiy = w[3 * i + 1], wiz = w[3 * i + 2];
 		double fix = 0, fiy = 0, fiz = 0, tix = 0, tiy = 0, tiz = 0;
+		const int k1 = start[i + 1];
 
-		for (int k = d->nb_start[i]; k < d->nb_start[i + 1]; k++) {
-			int j = d->nb_j[k];
-			double dx = x[3 * j] - xi, dy = x[3 * j + 1] - yi, dz = x[3 * j + 2] - zi;
-			double rs = ri + r[j], d2 = dx * dx + dy * dy + dz * dz;
-			double *ft = d->nb_ft + 3 * k;
-			double dist, inv, nx, ny, nz, ov, rb, kn, ks, fn, vcx, vcy, vcz, vn, fdot,
-				ftm, lim, Fx, Fy, Fz, rj = r[j];
+		for (int k = start[i]; k < k1; k++) {
+			const int j = nbj[k];
+			const double dx = x[3 * j] - xi, dy = x[3 * j + 1] - yi, dz = x[3 * j + 2] - zi;
+			const double rj = r[j], rs = ri + rj, d2 = dx * dx + dy * dy + dz * dz;
+			double *ft = ftl + 3 * k;
+			double dist, inv, nx, ny, nz, ov, kn, ks, fn, vcx, vcy, vcz, vn, fdot, ftm, lim,
+				ft0, ft1, ft2, Fx, Fy, Fz, tx, ty, tz;
 			double *fj, *tj;
 
 			if (d2 >= rs * rs) {
@@ -355,40 +364,47 @@ static void pair_forces(struct tw_dem *d, int i0, int i1, int gsplit, double *gh
 			dist = d2 * inv;
 			nx = dx * inv, ny = dy * inv, nz = dz * inv;
 			ov = rs - dist;
-			kn = d->nb_kn[k];
+			kn = knl[k];
 			ks = kn * kr;
-			(void)rb;
-			(void)E;
 			fn = kn * ov;
-			/* velocity of j's contact point relative to i's */
-			vcx = v[3 * j] - v[3 * i] - rj * (w[3 * j + 1] * nz - w[3 * j + 2] * ny) -
-			      ri * (w[3 * i + 1] * nz - w[3 * i + 2] * ny);
-			vcy = v[3 * j + 1] - v[3 * i + 1] - rj * (w[3 * j + 2] * nx - w[3 * j] * nz) -
-			      ri * (w[3 * i + 2] * nx - w[3 * i] * nz);
-			vcz = v[3 * j + 2] - v[3 * i + 2] - rj * (w[3 * j] * ny - w[3 * j + 1] * nx) -
-			      ri * (w[3 * i] * ny - w[3 * i + 1] * nx);
+			{
+				const double wjx = w[3 * j], wjy = w[3 * j + 1], wjz = w[3 * j + 2];
+
+				/* velocity of j's contact point relative to i's */
+				vcx = v[3 * j] - vix - rj * (wjy * nz - wjz * ny) -
+				      ri * (wiy * nz - wiz * ny);
+				vcy = v[3 * j + 1] - viy - rj * (wjz * nx - wjx * nz) -
+				      ri * (wiz * nx - wix * nz);
+				vcz = v[3 * j + 2] - viz - rj * (wjx * ny - wjy * nx) -
+				      ri * (wix * ny - wiy * nx);
+			}
 			vn = vcx * nx + vcy * ny + vcz * nz;
 			vcx -= vn * nx, vcy -= vn * ny, vcz -= vn * nz;
 			/* the spring in the current tangent plane, incremented, capped */
-			fdot = ft[0] * nx + ft[1] * ny + ft[2] * nz;
-			ft[0] -= fdot * nx + ks * vcx * dt;
-			ft[1] -= fdot * ny + ks * vcy * dt;
-			ft[2] -= fdot * nz + ks * vcz * dt;
-			ftm = ft[0] * ft[0] + ft[1] * ft[1] + ft[2] * ft[2];
+			ft0 = ft[0], ft1 = ft[1], ft2 = ft[2];
+			fdot = ft0 * nx + ft1 * ny + ft2 * nz;
+			ft0 -= fdot * nx + ks * vcx * dt;
+			ft1 -= fdot * ny + ks * vcy * dt;
+			ft2 -= fdot * nz + ks * vcz * dt;
+			ftm = ft0 * ft0 + ft1 * ft1 + ft2 * ft2;
 			lim = mu * fn;
 			if (ftm > lim * lim) {
-				double s = lim / sqrt(ftm);
-				ft[0] *= s, ft[1] *= s, ft[2] *= s;
+				double sc = lim / sqrt(ftm);
+				ft0 *= sc, ft1 *= sc, ft2 *= sc;
 			}
+			ft[0] = ft0, ft[1] = ft1, ft[2] = ft2;
 			/* force on j; -F on i */
-			Fx = fn * nx + ft[0], Fy = fn * ny + ft[1], Fz = fn * nz + ft[2];
+			Fx = fn * nx + ft0, Fy = fn * ny + ft1, Fz = fn * nz + ft2;
 			csum += fn;
 			nc++;
 			fix -= Fx, fiy -= Fy, fiz -= Fz;
 			/* torques: i at +ri n with -ft, j at -rj n with +ft */
-			tix -= ri * (ny * ft[2] - nz * ft[1]);
-			tiy -= ri * (nz * ft[0] - nx * ft[2]);
-			tiz -= ri * (nx * ft[1] - ny * ft[0]);
+			tx = ny * ft2 - nz * ft1;
+			ty = nz * ft0 - nx * ft2;
+			tz = nx * ft1 - ny * ft0;
+			tix -= ri * tx;
+			tiy -= ri * ty;
+			tiz -= ri * tz;
 			if (ghost && j >= gsplit) {
 				fj = ghost + 6 * (j - gsplit);
 				tj = fj + 3;
@@ -397,9 +413,9 @@ static void pair_forces(struct tw_dem *d, int i0, int i1, int gsplit, double *gh
 				tj = tq + 3 * j;
 			}
 			fj[0] += Fx, fj[1] += Fy, fj[2] += Fz;
-			tj[0] -= rj * (ny * ft[2] - nz * ft[1]);
-			tj[1] -= rj * (nz * ft[0] - nx * ft[2]);
-			tj[2] -= rj * (nx * ft[1] - ny * ft[0]);
+			tj[0] -= rj * tx;
+			tj[1] -= rj * ty;
+			tj[2] -= rj * tz;
 		}
 		f[3 * i] += fix, f[3 * i + 1] += fiy, f[3 * i + 2] += fiz;
 		tq[3 * i] += tix, tq[3 * i + 1] += tiy, tq[3 * i + 2] += tiz;
@@ -408,67 +424,87 @@ static void pair_forces(struct tw_dem *d, int i0, int i1, int gsplit, double *gh
 	*ncon = nc;
 }
 
+/* A particle's contacts with the walls it is near. */
+static void wall_forces(const struct tw_dem *d, int i, double *fi, double *ti, const double *vi,
+			const double *wi, const double *xi, double *wf)
+{
+	double ri = d->r[i];
+
+	for (int k = 0; k < 6; k++) {
+		int ax = k >> 1, hi = k & 1;
+		double pen, kn, ks, *ft, nrm = hi ? -1.0 : 1.0, vt[3], fn, ftm, lim;
+
+		if (!d->wall_on[k])
+			continue;
+		pen = hi ? xi[ax] + ri - d->hi[ax] : d->lo[ax] - (xi[ax] - ri);
+		ft = d->wall_ft + 18 * i + 3 * k;
+		if (pen <= 0) {
+			ft[0] = ft[1] = ft[2] = 0;
+			continue;
+		}
+		tw_dem_contact_k(d, ri, 0, &kn, &ks);
+		fn = kn * pen;
+		fi[ax] += nrm * fn;
+		wf[k] += fn;
+		/* contact point velocity: the point is at centre - nrm ri e_ax */
+		{
+			double rc[3] = {0, 0, 0}, wv[3];
+			rc[ax] = -nrm * ri;
+			wv[0] = wi[1] * rc[2] - wi[2] * rc[1];
+			wv[1] = wi[2] * rc[0] - wi[0] * rc[2];
+			wv[2] = wi[0] * rc[1] - wi[1] * rc[0];
+			for (int c = 0; c < 3; c++)
+				vt[c] = vi[c] + wv[c];
+			vt[ax] = 0;
+			ft[ax] = 0;
+			for (int c = 0; c < 3; c++)
+				ft[c] -= ks * vt[c] * d->dt;
+			ftm = ft[0] * ft[0] + ft[1] * ft[1] + ft[2] * ft[2];
+			lim = d->mu_wall * fn;
+			if (ftm > lim * lim) {
+				double s = lim / sqrt(ftm);
+				ft[0] *= s, ft[1] *= s, ft[2] *= s;
+			}
+			for (int c = 0; c < 3; c++)
+				fi[c] += ft[c];
+			ti[0] += rc[1] * ft[2] - rc[2] * ft[1];
+			ti[1] += rc[2] * ft[0] - rc[0] * ft[2];
+			ti[2] += rc[0] * ft[1] - rc[1] * ft[0];
+		}
+	}
+}
+
+/* sgn(v) as -1, 0, 1 without a branch */
+static inline double sgn(double v)
+{
+	return (double)((v > 0) - (v < 0));
+}
+
 /* Walls, gravity, damping and the update of particles [i0, i1). */
 static void integrate(struct tw_dem *d, int i0, int i1, double *unb, double *wf)
 {
-	double dt = d->dt, a = d->damp, usum = 0;
+	double *restrict f = d->f, *restrict tq = d->tq, *restrict v = d->v, *restrict w = d->w;
+	double *restrict x = d->x;
+	const double *restrict m = d->m, *restrict minv = d->minv, *restrict Iinv = d->Iinv;
+	const unsigned char *restrict near = d->near_wall;
+	const double dt = d->dt, a = d->damp, g = d->g;
+	double usum = 0;
 
 	for (int i = i0; i < i1; i++) {
-		double *fi = d->f + 3 * i, *ti = d->tq + 3 * i, *vi = d->v + 3 * i, *wi = d->w + 3 * i;
-		double *xi = d->x + 3 * i, ri = d->r[i];
+		double *fi = f + 3 * i, *ti = tq + 3 * i, *vi = v + 3 * i, *wi = w + 3 * i;
+		double *xi = x + 3 * i;
+		const double mi = minv[i], Ii = Iinv[i];
 
-		fi[2] -= d->m[i] * d->g;
-		for (int k = 0; k < 6 && d->near_wall[i]; k++) {
-			int ax = k >> 1, hi = k & 1;
-			double pen, kn, ks, *ft, nrm = hi ? -1.0 : 1.0, vt[3], fn, ftm, lim, dot;
-
-			if (!d->wall_on[k])
-				continue;
-			pen = hi ? xi[ax] + ri - d->hi[ax] : d->lo[ax] - (xi[ax] - ri);
-			ft = d->wall_ft + 18 * i + 3 * k;
-			if (pen <= 0) {
-				ft[0] = ft[1] = ft[2] = 0;
-				continue;
-			}
-			tw_dem_contact_k(d, ri, 0, &kn, &ks);
-			fn = kn * pen;
-			fi[ax] += nrm * fn;
-			wf[k] += fn;
-			/* contact point velocity (particle at -nrm r from the centre... the point is
-			 * at centre - nrm ri e_ax) */
-			{
-				double rc[3] = {0, 0, 0}, wv[3];
-				rc[ax] = -nrm * ri;
-				wv[0] = wi[1] * rc[2] - wi[2] * rc[1];
-				wv[1] = wi[2] * rc[0] - wi[0] * rc[2];
-				wv[2] = wi[0] * rc[1] - wi[1] * rc[0];
-				for (int c = 0; c < 3; c++)
-					vt[c] = vi[c] + wv[c];
-				vt[ax] = 0;
-				ft[ax] = 0;
-				for (int c = 0; c < 3; c++)
-					ft[c] -= ks * vt[c] * dt;
-				ftm = ft[0] * ft[0] + ft[1] * ft[1] + ft[2] * ft[2];
-				lim = d->mu_wall * fn;
-				if (ftm > lim * lim) {
-					double s = lim / sqrt(ftm);
-					ft[0] *= s, ft[1] *= s, ft[2] *= s;
-				}
-				for (int c = 0; c < 3; c++)
-					fi[c] += ft[c];
-				ti[0] += rc[1] * ft[2] - rc[2] * ft[1];
-				ti[1] += rc[2] * ft[0] - rc[0] * ft[2];
-				ti[2] += rc[0] * ft[1] - rc[1] * ft[0];
-				(void)dot;
-			}
-		}
+		fi[2] -= m[i] * g;
+		if (near[i])
+			wall_forces(d, i, fi, ti, vi, wi, xi, wf);
 		usum += fabs(fi[0]) + fabs(fi[1]) + fabs(fi[2]);
 		for (int c = 0; c < 3; c++) {
 			double F = fi[c], T = ti[c];
-			F -= a * fabs(F) * (vi[c] > 0 ? 1 : vi[c] < 0 ? -1 : 0);
-			T -= a * fabs(T) * (wi[c] > 0 ? 1 : wi[c] < 0 ? -1 : 0);
-			vi[c] += F * d->minv[i] * dt;
-			wi[c] += T * d->Iinv[i] * dt;
+			F -= a * fabs(F) * sgn(vi[c]);
+			T -= a * fabs(T) * sgn(wi[c]);
+			vi[c] += F * mi * dt;
+			wi[c] += T * Ii * dt;
 			xi[c] += vi[c] * dt;
 		}
 	}
