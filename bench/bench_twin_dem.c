@@ -1,14 +1,39 @@
 /*
  * bench_twin_dem.c - the DEM kernel's speed: particle-steps per second per core on a dense
  * packing of 20 000 spheres (radii 1.5-2.5 mm, frictional linear contacts with history, local
- * damping, gravity, a walled box), on one thread and on two. Prints figures; never fails on
- * time.
+ * damping, gravity, a walled box), on one thread and on two, by the wall clock and by the CPU
+ * time the process was given (the machine may be shared: the load average is printed with
+ * them). Prints figures; never fails on time.
  */
 #include "../twin/twin_internal.h"
 
 #include <gsl/gsl_rng.h>
 #include <stdlib.h>
 #include <string.h>
+#include <time.h>
+#include <unistd.h>
+
+static double cpu_now(void)
+{
+	struct timespec t;
+
+	clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
+	return (double)t.tv_sec + 1e-9 * (double)t.tv_nsec;
+}
+
+/* The 1-minute load average, or NAN. */
+static double load_average(void)
+{
+	FILE *f = fopen("/proc/loadavg", "r");
+	double l = NAN;
+
+	if (f) {
+		if (fscanf(f, "%lf", &l) != 1)
+			l = NAN;
+		fclose(f);
+	}
+	return l;
+}
 
 static int make_packing(struct tw_dem *d, int n, int threads)
 {
@@ -60,7 +85,7 @@ int main(void)
 
 	for (int threads = 1; threads <= 2; threads++) {
 		long steps = 3000;
-		double w0, w, contacts;
+		double w0, w, c0, c, contacts;
 		int reb;
 
 		if (make_packing(&d, n, threads) < 0) {
@@ -69,15 +94,18 @@ int main(void)
 		}
 		reb = d.rebuilds;
 		w0 = tc_wall_now();
+		c0 = cpu_now();
 		for (long k = 0; k < steps; k++)
 			tw_dem_step(&d);
 		w = tc_wall_now() - w0;
+		c = cpu_now() - c0;
 		contacts = (double)d.ncontacts / n;
 		printf("DEM kernel: %d spheres (dense, %.1f contacts each), %d thread%s: %.2f M "
 		       "particle-steps/s in all, %.2f M per core (%ld steps in %.2f s, %d list "
-		       "rebuilds)\n",
+		       "rebuilds); %.2f M per CPU-second given (load average %.1f on %ld cores)\n",
 		       n, 2 * contacts, threads, threads > 1 ? "s" : "", n * steps / w / 1e6,
-		       n * steps / w / 1e6 / threads, steps, w, d.rebuilds - reb);
+		       n * steps / w / 1e6 / threads, steps, w, d.rebuilds - reb, n * steps / c / 1e6,
+		       load_average(), sysconf(_SC_NPROCESSORS_ONLN));
 		tw_dem_free(&d);
 	}
 	return 0;

@@ -67,6 +67,7 @@ wait $bridge
 w=$(best_of 3 quiet ./build/tcrig replay "$tmp/bus-raw.h5" --fast --quiet -o "$tmp/bus-replay.h5")
 echo "replay: a 9-hour bus session at 1 Hz, its $(/usr/bin/python3 -c "import h5py,sys; print(len(h5py.File(sys.argv[1],'r')['raw/time']))" "$tmp/bus-raw.h5") frames again through the decoder and the pipeline: $w s (best of 3)"
 # ---- the twin (issue 5): the whole 9-hour -20 °C program, per gravel model ----------------------
+echo "twin: the machine: $(nproc) cores, load average $(cut -d' ' -f1-3 /proc/loadavg) (it may be shared)"
 for g in linear mc dem; do
 	o=$(./build/tcrig twin --gravel "$g" --json 2>/dev/null)
 	echo "twin: 9-hour -20 °C program, gravel $g: $(echo "$o" | /usr/bin/python3 -c 'import json,sys; o=json.load(sys.stdin); print("%.2f s wall, R %.3f, %d particles" % (o["wall_s"], o["R"], o["particles"]))')"

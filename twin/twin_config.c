@@ -449,7 +449,8 @@ int tw_cfg_load(struct tw_cfg *c, const struct tc_config *rig, const struct tc_t
 		"max_dT_C",	"tolerance",	"max_iterations", "threads",
 		"thermal",	"gravel_model", "mould",	"dem",
 		"interlayer",	"effects",	"calibration",	"calibrated",
-		"composite_zone_mm", "dem_tolerance", "dem_max_iterations", NULL};
+		"composite_zone_mm", "dem_tolerance", "dem_max_iterations",
+		"step_tolerance_ue", NULL};
 	static const double beam[] = {260, 100, 50}, ref[] = {200, 20, 20};
 	struct tc_cfg_ctx cx;
 	config_t t;
@@ -506,6 +507,7 @@ int tw_cfg_load(struct tw_cfg *c, const struct tc_config *rig, const struct tc_t
 	CHK(tc_cfg_number(&cx, tw, "thermal_dt_s", 0, 30, 0.1, 3600, "s", &c->thermal_dt));
 	CHK(tc_cfg_number(&cx, tw, "step_s", 0, 60, 1, 36000, "s", &c->step_s));
 	CHK(tc_cfg_number(&cx, tw, "max_dT_C", 0, 0.25, 0.001, 50, "°C", &c->max_dT));
+	CHK(tc_cfg_number(&cx, tw, "step_tolerance_ue", 0, 0.25, 0, 100, "µε", &c->step_tol));
 	CHK(tc_cfg_number(&cx, tw, "tolerance", 0, 1e-5, 1e-12, 0.1, "", &c->tol));
 	CHK(tc_cfg_number(&cx, tw, "max_iterations", 0, 400, 1, 1e6, "", &v));
 	c->max_iter = (int)v;

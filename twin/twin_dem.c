@@ -10,7 +10,9 @@
  * O(N), pairs closer than r1 + r2 + skin are listed (i < j, CSR), and the list is rebuilt only
  * when a particle has moved half the skin. Two threads share a step: particles are split in
  * two ranges with equal pair counts; the first range's forces on the second go to a buffer that
- * is added before the integration, so that no force is written by two threads.
+ * is added before the integration, so that no force is written by two threads and a step needs
+ * three barriers (start, forces in, integrated). The loops read the arrays through restrict
+ * locals and damp without branches.
  */
 #include "twin_internal.h"
 
@@ -523,9 +525,10 @@ static void *pool_main(void *arg)
 		if (p->quit)
 			break;
 		d = p->d;
+		/* each range's forces are written by its own thread only (range 0's on range 1 go
+		 * to the ghost buffer): no barrier between zeroing and the pairs */
 		memset(d->f + 3 * p->split, 0, (size_t)(d->n - p->split) * 3 * sizeof(double));
 		memset(d->tq + 3 * p->split, 0, (size_t)(d->n - p->split) * 3 * sizeof(double));
-		pthread_barrier_wait(&p->done); /* zeroed */
 		pair_forces(d, p->split, d->n, d->n, NULL, &p->con[1], &p->ncon[1]);
 		pthread_barrier_wait(&p->done); /* forces of both ranges in */
 		for (int i = p->split; i < d->n; i++)
@@ -601,7 +604,6 @@ double tw_dem_step(struct tw_dem *d)
 		memset(d->f, 0, (size_t)s * 3 * sizeof(double));
 		memset(d->tq, 0, (size_t)s * 3 * sizeof(double));
 		memset(p->ghost, 0, (size_t)(d->n - s) * 6 * sizeof(double));
-		pthread_barrier_wait(&p->done);
 		pair_forces(d, 0, s, s, p->ghost, &p->con[0], &p->ncon[0]);
 		pthread_barrier_wait(&p->done);
 		integrate(d, 0, s, &p->unb[0], wf);

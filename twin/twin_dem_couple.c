@@ -24,7 +24,7 @@
  *    force, PFC's `ratio`); if contacts change state a lot the tangent is refactored. This is
  *    the static equilibrium that cycling with local damping converges to, reached in tens of
  *    solves instead of thousands of cycles. TCRIG_TWIN_DEBUG=1 prints each step's iterations
- *    and ratio.
+ *    and ratio. The state at rest is solved once and restored by later resets.
  */
 #include "twin_dem_couple.h"
 
@@ -78,6 +78,13 @@ struct tw_demc {
 	double last_ratio, worst_ratio;
 	double mu, mu_wall, mu_il;
 	double max_bond_stress;
+	/* the state at rest, solved once: a reset comes back to it while the loads at rest and
+	 * the effects' parameters are those it was solved for */
+	int at_reset, rest_valid, rest_it;
+	double *rest_u, *rest_rhs, rest_ratio, rest_mbs;
+	struct cont *rest_c;
+	double rest_p[TC_EFFECT_MAX][TC_EFFECT_MAX_PARAMS];
+	int rest_enabled[TC_EFFECT_MAX];
 };
 
 struct tw_fd *tw_demc_fd(struct tw_demc *d)
@@ -388,6 +395,9 @@ void tw_demc_destroy(struct tw_demc *d)
 	free(d->fc);
 	free(d->Fprev);
 	free(d->Gprev);
+	free(d->rest_u);
+	free(d->rest_rhs);
+	free(d->rest_c);
 	for (int k = 0; k < AND_M; k++) {
 		free(d->dG[k]);
 		free(d->dF[k]);
@@ -593,6 +603,45 @@ void tw_demc_reset(struct tw_demc *d)
 	d->broken = 0;
 	d->max_bond_stress = 0;
 	d->worst_ratio = 0;
+	d->at_reset = 1;
+}
+
+/* The solve at rest again, if nothing it depends on has changed: 1 if restored. */
+static int rest_restore(struct tw_demc *d)
+{
+	const struct tw_cfg *cf = &d->sp->model->cfg;
+
+	if (!d->rest_valid ||
+	    memcmp(d->rest_rhs, d->fd.rhs, (size_t)d->nbeq * sizeof(double)) != 0 ||
+	    memcmp(d->rest_p, cf->p, sizeof(d->rest_p)) != 0 ||
+	    memcmp(d->rest_enabled, cf->enabled, sizeof(d->rest_enabled)) != 0)
+		return 0;
+	memcpy(d->u, d->rest_u, (size_t)d->ndof * sizeof(double));
+	memcpy(d->c, d->rest_c, (size_t)d->nc * sizeof(*d->c));
+	d->last_ratio = d->worst_ratio = d->rest_ratio;
+	d->max_bond_stress = d->rest_mbs;
+	return 1;
+}
+
+static void rest_save(struct tw_demc *d)
+{
+	const struct tw_cfg *cf = &d->sp->model->cfg;
+
+	if (!d->rest_u) {
+		d->rest_u = malloc((size_t)d->ndof * sizeof(double));
+		d->rest_rhs = malloc((size_t)d->nbeq * sizeof(double));
+		d->rest_c = malloc((size_t)d->nc * sizeof(*d->c));
+	}
+	if (!d->rest_u || !d->rest_rhs || !d->rest_c || d->broken)
+		return; /* no cache: each reset solves */
+	memcpy(d->rest_u, d->u, (size_t)d->ndof * sizeof(double));
+	memcpy(d->rest_rhs, d->fd.rhs, (size_t)d->nbeq * sizeof(double));
+	memcpy(d->rest_c, d->c, (size_t)d->nc * sizeof(*d->c));
+	memcpy(d->rest_p, cf->p, sizeof(d->rest_p));
+	memcpy(d->rest_enabled, cf->enabled, sizeof(d->rest_enabled));
+	d->rest_ratio = d->last_ratio;
+	d->rest_mbs = d->max_bond_stress;
+	d->rest_valid = 1;
 }
 
 /* R(u) = external load - internal forces, on every dof. Returns the unbalanced ratio. */
@@ -638,6 +687,12 @@ int tw_demc_solve(struct tw_demc *d, double t, double dt)
 
 	(void)dt;
 	tw_fd_rhs(&d->fd);
+	if (d->at_reset && rest_restore(d)) {
+		d->at_reset = 0;
+		memcpy(d->fd.u, d->u + 6 * d->np, (size_t)d->nbeq * sizeof(double));
+		d->iterations += d->rest_it;
+		return d->rest_it;
+	}
 	for (it = 1; it <= cf->dem_max_iter; it++) {
 		ratio = residual(d, d->u, d->R);
 		if (ratio < cf->dem_tol && it > 1)
@@ -758,6 +813,11 @@ int tw_demc_solve(struct tw_demc *d, double t, double dt)
 	/* the beam's displacements for its gauges */
 	memcpy(d->fd.u, d->u + 6 * d->np, (size_t)d->nbeq * sizeof(double));
 	d->iterations += it;
+	if (d->at_reset) {
+		d->at_reset = 0;
+		d->rest_it = it;
+		rest_save(d);
+	}
 	return it;
 }
 

@@ -27,6 +27,7 @@ struct tw_cfg {
 	double thermal_dt;   /* s */
 	double step_s;	     /* mechanics at least this often while temperatures change */
 	double max_dT;	     /* ... and whenever a zone has changed this much, °C */
+	double step_tol;     /* adaptive steps: the carried values' error, µε (0: fixed steps) */
 	double tol;	     /* equilibrium: unbalanced-force ratio */
 	int max_iter;
 	double dem_tol;	     /* the DEM composite's ratio */

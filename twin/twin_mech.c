@@ -207,8 +207,8 @@ int tw_mech_create(struct tw_specimen *sp)
 		me->zstate = calloc((size_t)sp->nzone * nst, sizeof(double));
 	if (!sp->eps_last || !sp->eps_now || (nst && !me->zstate))
 		return tc_err(-ENOMEM, "twin: out of memory");
-	tw_mech_reset(sp);
-	return sp->rc;
+	/* at rest: the model's reset (tc_twin_reset) solves it, after every build */
+	return 0;
 }
 
 void tw_mech_reset(struct tw_specimen *sp)

@@ -160,26 +160,25 @@ static double max_change_C(struct tw_specimen *sp);
  * Adaptive mechanics steps. Between steps a gauge carries its value along its plane-section
  * estimate (carried_value); at a step the solved value shows how far that carried value had
  * drifted: the step's error, which grows as the square of the change since the last step. The
- * change that triggers the next step is set so that its error stays near STEP_TOL_UE, never
- * finer than max_dT_C (the configured step: no more steps than that would make) nor more than
- * STEP_MAX_X times coarser. When the air changes course (its mean rate since the last step
- * departs from the last interval's by STEP_KINK_C_S, as at the end of the ramp) the steps start
- * again from max_dT_C and step_s. The time between steps while the field moves at all grows and
- * shrinks with the change, from step_s up to STEP_MAX_X times it. The Mohr–Coulomb gravel keeps
- * the configured steps: its plastic strain is integrated along the path, and its initial-strain
- * iteration stops at a ratio whose residual error (about 0.1 % of α) coarser steps would carry
- * further (README: speed).
+ * change that triggers the next step is set so that its error stays near step_tolerance_ue
+ * (twin.conf; 0: the configured steps, fixed), never finer than max_dT_C (no more steps than the
+ * configured ones) nor more than STEP_MAX_X times coarser. When the air changes course (its
+ * mean rate since the last step departs from the last interval's by STEP_KINK_C_S, as at the end
+ * of the ramp) the steps start again from max_dT_C and step_s. The time between steps while the
+ * field moves at all grows and shrinks with the change, from step_s up to STEP_MAX_X times it.
+ * The Mohr–Coulomb gravel keeps the configured steps: its plastic strain is integrated along
+ * the path, and its initial-strain iteration stops at a ratio whose residual error (about 0.1 %
+ * of α) coarser steps would carry further (README: speed).
  */
-#define STEP_TOL_UE 0.25 /* µε: a quarter of the gauges' resolution */
 #define STEP_MAX_X 8.0
 #define STEP_KINK_C_S (1.0 / 3600)
 
 static void adapt_step(struct tw_specimen *sp, double change, double interval, double err)
 {
 	const struct tw_cfg *c = &sp->model->cfg;
-	double grow = err > 0 ? 0.9 * sqrt(STEP_TOL_UE / err) : 2.0, next;
+	double grow = err > 0 ? 0.9 * sqrt(c->step_tol / err) : 2.0, next;
 
-	if (sp->kind == TW_COMPOSITE && c->gravel == TC_GRAVEL_MC)
+	if (c->step_tol <= 0 || (sp->kind == TW_COMPOSITE && c->gravel == TC_GRAVEL_MC))
 		return;
 	if (grow > 2)
 		grow = 2;

@@ -74,6 +74,26 @@ class TwinCommand(TempDirTest):
         self.assertIn("twin.conf:%d: twin.zone_mm: expected a number in [0.5, 50] mm" % line,
                       p.stderr)
 
+    def test_adaptive_steps_keep_the_fixed_steps_alpha(self):
+        """The mechanics steps follow the error of the values carried between them: α and R as
+        with the configured fixed steps (step_tolerance_ue = 0) within 0.1 %, in fewer steps."""
+        def steps(stderr):
+            return [int(line.split()[3]) for line in stderr.splitlines()
+                    if line.startswith("twin: specimen ") and " steps, " in line]
+
+        args = ["--gravel", "linear", "--final", "-10", "--json"]
+        env = {"TCRIG_TWIN_DEBUG": "1"}
+        p = run(["twin", "--rig", self.rig, "--cache", self.path("cache")] + args, env=env)
+        self.edit("twin.conf", "step_tolerance_ue = 0.25;", "step_tolerance_ue = 0;")
+        q = run(["twin", "--rig", self.rig, "--cache", self.path("cache")] + args, env=env)
+        a, f = json.loads(p.stdout), json.loads(q.stdout)
+        for g, v in f["alpha"].items():
+            self.assertLess(abs(a["alpha"][g] - v) / v, 1e-3, g)
+        self.assertAlmostEqual(a["R"], f["R"], delta=1e-3 * abs(f["R"]) + 1e-5)
+        sa, sf = steps(p.stderr), steps(q.stderr)
+        self.assertEqual(len(sa), 3)
+        self.assertTrue(all(x < y for x, y in zip(sa, sf)), "%s vs %s" % (sa, sf))
+
     def test_vtk_files_over_time(self):
         out = self.path("vtk")
         self.twin("--gravel", "linear", "--final", "0", "--vtk", out)
