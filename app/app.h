@@ -117,6 +117,8 @@ struct tc_run_opts {
 	const char *speed;	/* "--speed": a number or "max"; NULL: real time */
 	double final_C;		/* NaN: the program's own */
 	int sim;		/* simulated gauges and chamber, whatever the config says */
+	const char *truth;	/* the simulated gauges' truth model (rig.sim.truth): "simple", "twin"
+				 * or a twin-style configuration file (effects hidden from the twin) */
 	const char *source;	/* NULL: rig.source */
 	const char *source_arg; /* what the source reads: a log to replay, a tty (NULL: config) */
 	int no_chamber;		/* a recording is replayed: there is no chamber to drive */
@@ -185,5 +187,6 @@ int tc_cmd_control(int argc, char **argv);
 int tc_cmd_replay(int argc, char **argv);
 int tc_cmd_bridge(int argc, char **argv);
 int tc_cmd_twin(int argc, char **argv);
+int tc_cmd_diagnose(int argc, char **argv);
 
 #endif

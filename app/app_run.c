@@ -449,6 +449,15 @@ static int setup(struct tc_run *r)
 	}
 	if (o->source)
 		tc_strlcpy(r->cfg.source, o->source, sizeof(r->cfg.source));
+	if (o->truth) {
+		if (tc_truth_is_twin_file(o->truth) && access(o->truth, R_OK) != 0)
+			return tc_err(-errno, "--truth %s: %s", o->truth, strerror(errno));
+		if (!tc_truth_find(o->truth))
+			return tc_err_prefix(-EINVAL, "--truth");
+		if (strlen(o->truth) >= sizeof(r->cfg.sim.truth))
+			return tc_err(-ENAMETOOLONG, "--truth: the path is too long");
+		tc_strlcpy(r->cfg.sim.truth, o->truth, sizeof(r->cfg.sim.truth));
+	}
 	if (isfinite(o->final_C) && (rc = tc_config_set_final(&r->cfg, o->final_C)) < 0)
 		return rc;
 	tc_clock_init(&r->clock, mode, speed);
@@ -643,6 +652,8 @@ static void usage(FILE *f)
 		"  --monitor H:P  serve the web monitor there (default 127.0.0.1:8080, rig.monitor)\n"
 		"  --no-twin      no twin alongside (rig.twin.model = \"none\" does the same)\n"
 		"  --raw          keep the bus frames as received in /raw (slcan, socketcan)\n"
+		"  --truth FILE   the simulated gauges' truth model: simple, twin, or a twin-style\n"
+		"                 config (twin.conf with effects the twin alongside does not know)\n"
 		"  --quiet        no progress line, no phase lines\n"
 		"  --control PATH operator control socket (default: the session file + .ctl; none)\n"
 		"While it runs: SIGUSR1 holds the program, SIGUSR2 resumes it, SIGINT ends the test;\n"
@@ -656,7 +667,7 @@ static int parse_opts(int argc, char **argv, struct tc_run_opts *o, struct tc_wa
 		{"final", required_argument, NULL, 'f'}, {"quiet", no_argument, NULL, 'q'},
 		{"help", no_argument, NULL, 'h'},	{"control", required_argument, NULL, 'C'},
 		{"monitor", optional_argument, NULL, 'm'}, {"no-twin", no_argument, NULL, 'n'},
-		{"raw", no_argument, NULL, 'r'},
+		{"raw", no_argument, NULL, 'r'},	{"truth", required_argument, NULL, 't'},
 		{NULL, 0, NULL, 0},
 	};
 	int c;
@@ -697,6 +708,9 @@ static int parse_opts(int argc, char **argv, struct tc_run_opts *o, struct tc_wa
 			break;
 		case 'r':
 			o->with_raw = 1;
+			break;
+		case 't':
+			o->truth = optarg;
 			break;
 		case 'f':
 			o->final_C = strtod(optarg, &end);

@@ -25,6 +25,8 @@ static const struct command commands[] = {
 	 "run a recording (a session, a candump log) again through the pipeline; --check it"},
 	{"bridge", tc_cmd_bridge, "run the CAN bridge's firmware loop here (simulated DM-YB1820)"},
 	{"twin", tc_cmd_twin, "run the coupled FDM-DEM twin along the program; calibrate it"},
+	{"diagnose", tc_cmd_diagnose,
+	 "where the twin fails on a session, and which missing effect explains it"},
 };
 
 static void usage(FILE *f)

@@ -15,7 +15,6 @@ extern const struct tc_chamber_ops tc_chamber_sim;
 extern const struct tc_chamber_ops tc_chamber_modbus;
 extern const struct tc_truth_ops tc_truth_simple;
 extern const struct tc_truth_ops tc_truth_twin;	/* twin/twin_truth.c */
-int tc_truth_is_twin_file(const char *name);
 
 static const struct tc_source_ops *const sources[] = {
 	&tc_source_sim,

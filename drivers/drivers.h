@@ -118,5 +118,7 @@ struct tc_truth_ops {
 
 /* The truth model named by rig.sim.truth ("simple", or a twin-style config file). */
 const struct tc_truth_ops *tc_truth_find(const char *name);
+/* Whether a rig.sim.truth value names a twin-style configuration file (a path, or *.conf). */
+int tc_truth_is_twin_file(const char *name);
 
 #endif

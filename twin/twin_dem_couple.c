@@ -49,6 +49,7 @@ struct cont {
 	double fn0, gap0;     /* at rest: normal force, gap (negative overlap) */
 	double ft0[3];	      /* at rest */
 	double area;	      /* bond area */
+	double kn0, ks0, smax; /* C_BOND: intact stiffnesses, largest slip (interlayer hooks) */
 	int node[4];
 	double N[4];
 	/* committed at the end of the last increment */
@@ -530,6 +531,8 @@ int tw_demc_create(struct tw_demc **out, struct tw_specimen *sp)
 			c->bonded = 1;
 			c->kn = bond_kn(Eil, R, g, cf->il_thickness, cf->il_coverage);
 			c->ks = c->kn / cf->pb_kn_ks;
+			c->kn0 = c->kn;
+			c->ks0 = c->ks;
 			c->area = cf->il_coverage * 2 * M_PI * R * (cf->il_thickness - g);
 			d->nb++;
 		} else {
@@ -587,8 +590,12 @@ void tw_demc_reset(struct tw_demc *d)
 		struct cont *c = &d->c[k];
 		memcpy(c->ftc, c->ft0, sizeof(c->ftc));
 		memset(c->sc, 0, sizeof(c->sc));
-		if (c->type == C_BOND)
+		if (c->type == C_BOND) {
 			c->bonded = 1;
+			c->kn = c->kn0;
+			c->ks = c->ks0;
+			c->smax = 0;
+		}
 	}
 	d->broken = 0;
 	d->max_bond_stress = 0;
@@ -731,6 +738,19 @@ int tw_demc_solve(struct tw_demc *d, double t, double dt)
 			double ft = sqrt(c->ft[0] * c->ft[0] + c->ft[1] * c->ft[1] +
 					 c->ft[2] * c->ft[2]);
 			double sn = -c->fn / c->area, ss = ft / c->area;
+			struct tc_bond_ctx b = {0};
+
+			b.shear_disp_m = sqrt(c->s[0] * c->s[0] + c->s[1] * c->s[1] +
+					      c->s[2] * c->s[2]);
+			c->smax = b.max_shear_m = fmax(c->smax, b.shear_disp_m);
+			b.T_C = d->sp->model->T0;
+			if (tw_interlayer_scale(d->sp->model, &b)) {
+				/* the hooks' stiffness from the next increment, strength now */
+				c->kn = c->kn0 * b.kn_scale;
+				c->ks = c->ks0 * b.ks_scale;
+				sn /= b.strength_scale > 0 ? b.strength_scale : 1e-30;
+				ss /= b.strength_scale > 0 ? b.strength_scale : 1e-30;
+			}
 			if (sn > d->max_bond_stress)
 				d->max_bond_stress = sn;
 			if (ss > d->max_bond_stress)

@@ -127,7 +127,7 @@ struct tw_thermal {
 	double *lu[3][2];	/* Thomas factors per direction: sub/diag' */
 	double *w1, *w2, *au; /* work */
 	double t, air;
-	double extra_cap_fn_dummy;
+	double *T_old;		/* tw_thermal_step_latent: the temperatures before the step */
 };
 
 /* Face conditions of a box: for each of -x,+x,-y,+y,-z,+z the face group (or -1: mirror,
@@ -145,6 +145,11 @@ int tw_thermal_init(struct tw_thermal *th, int nx, int ny, int nz, double dx, do
 void tw_thermal_reset(struct tw_thermal *th, double T0);
 /* One step of dt to air_C (Douglas ADI, second order). */
 void tw_thermal_step(struct tw_thermal *th, double air_C);
+/* The same with an apparent heat capacity of material 1 (the gravel): cx(arg, T) J/(m³·K) on
+ * top of its own, e.g. the latent heat of pore water (operator split: each node's change is
+ * scaled by C / (C + V_gravel·cx) at the step's mean temperature). */
+void tw_thermal_step_latent(struct tw_thermal *th, double air_C, double (*cx)(void *, double),
+			    void *arg);
 double tw_thermal_at(const struct tw_thermal *th, int i, int j, int k);
 void tw_thermal_free(struct tw_thermal *th);
 
@@ -416,6 +421,11 @@ struct tw_model {
 /* Free thermal strain of the asphalt (µε from T0) at T and depth fraction d, effects applied. */
 double tw_asphalt_strain(const struct tw_model *m, double T, double d);
 double tw_gravel_strain(const struct tw_model *m, double T);
+/* The gravel's extra heat capacity (J/(m³·K)) at T from the gravel hooks (latent heat). */
+double tw_gravel_extra_cap(const struct tw_model *m, double T);
+int tw_has_gravel_heat(const struct tw_model *m);
+/* The interlayer hooks: fills b's scales (from 1) for its state; 0 if no effect acts there. */
+int tw_interlayer_scale(const struct tw_model *m, struct tc_bond_ctx *b);
 
 /* Mechanics of one specimen: build, reset, solve for the current eigenstrains, read gauges. */
 int tw_mech_create(struct tw_specimen *sp);

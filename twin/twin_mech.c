@@ -17,6 +17,7 @@ struct tw_mech {
 	double g0[TC_MAX_CH];	/* gauge readings at rest (t = 0) */
 	double *zstate;		/* stress_update state: nstate per zone per effect */
 	int zstate_n;
+	double *il_smax;	/* continuum interlayer: each bond's largest slip (m), committed */
 	double t_last;
 };
 
@@ -136,6 +137,61 @@ static void stress_updates(struct tw_specimen *sp, double t, double dt)
 	}
 }
 
+/* The interlayer hooks on the continuum composite's bonds (bond_softening): each spring's
+ * stiffness scaled by the hooks for its slip, as a corrective load on the factorised system
+ * (K keeps the intact stiffness; the load takes away (1 - scale)·k·δ), iterated to a fixed
+ * point. Commits the largest slips when `commit`. Returns iterations or a negative error. */
+static int interlayer_solve(struct tw_specimen *sp, int commit)
+{
+	struct tw_mech *me = sp->mech;
+	struct tw_fd *fd = &me->fd;
+	const struct tw_model *m = sp->model;
+	double Tif = tw_zone_T(sp, sp->L / 2, sp->W / 2, sp->Hg);
+	int it;
+
+	for (it = 0; it < m->cfg.max_iter; it++) {
+		double change = 0, load = 0;
+
+		for (int k = 0; k < fd->nspr; k++) {
+			const struct tw_spring *s = &fd->spr[k];
+			struct tc_bond_ctx b = {0};
+			double d[3];
+			int ea[3], eb[3];
+
+			for (int c = 0; c < 3; c++) {
+				ea[c] = fd->eq[3 * s->a + c];
+				eb[c] = fd->eq[3 * s->b + c];
+				d[c] = (ea[c] < 0 ? 0 : fd->u[ea[c]]) - (eb[c] < 0 ? 0 : fd->u[eb[c]]);
+			}
+			b.shear_disp_m = hypot(d[0], d[1]);
+			b.max_shear_m = fmax(me->il_smax[k], b.shear_disp_m);
+			b.T_C = Tif;
+			tw_interlayer_scale(m, &b);
+			if (commit)
+				me->il_smax[k] = b.max_shear_m;
+			for (int c = 0; c < 3; c++) {
+				double kk = c == 2 ? s->kn * (1 - b.kn_scale) : s->ks * (1 - b.ks_scale);
+				double f = kk * d[c], old;
+
+				if (ea[c] >= 0) {
+					old = fd->ext[ea[c]];
+					change += fabs(f - old);
+					load += fabs(f);
+					fd->ext[ea[c]] = f;
+				}
+				if (eb[c] >= 0)
+					fd->ext[eb[c]] = -f;
+			}
+		}
+		if (commit || change <= m->cfg.tol * fmax(load, 1e-30))
+			break;
+		int rc = tw_fd_solve(fd, m->cfg.tol, m->cfg.max_iter);
+		if (rc < 0)
+			return rc;
+	}
+	return it;
+}
+
 int tw_mech_create(struct tw_specimen *sp)
 {
 	struct tw_model *m = sp->model;
@@ -205,6 +261,14 @@ int tw_mech_create(struct tw_specimen *sp)
 	sp->eps_now = calloc((size_t)sp->nzone, sizeof(double));
 	if (nst)
 		me->zstate = calloc((size_t)sp->nzone * nst, sizeof(double));
+	if (!me->dem && me->fd.nspr) {
+		struct tc_bond_ctx probe = {0};
+
+		if (tw_interlayer_scale(m, &probe))
+			me->il_smax = calloc((size_t)me->fd.nspr, sizeof(double));
+		if (tw_interlayer_scale(m, &probe) && !me->il_smax)
+			return tc_err(-ENOMEM, "twin: out of memory");
+	}
 	if (!sp->eps_last || !sp->eps_now || (nst && !me->zstate))
 		return tc_err(-ENOMEM, "twin: out of memory");
 	tw_mech_reset(sp);
@@ -223,6 +287,8 @@ void tw_mech_reset(struct tw_specimen *sp)
 		tw_fd_reset(fd);
 	if (me->zstate)
 		memset(me->zstate, 0, (size_t)sp->nzone * me->zstate_n * sizeof(double));
+	if (me->il_smax)
+		memset(me->il_smax, 0, (size_t)me->fd.nspr * sizeof(double));
 	memset(sp->eps_last, 0, (size_t)sp->nzone * sizeof(double));
 	memset(sp->eps_now, 0, (size_t)sp->nzone * sizeof(double));
 	memset(me->g0, 0, sizeof(me->g0));
@@ -249,13 +315,20 @@ int tw_mech_solve(struct tw_specimen *sp, double t, double dt)
 	struct tw_mech *me = sp->mech;
 	int rc;
 
-	zone_eigenstrains(sp);
+	/* the inelastic strains over the step from the stresses of the last solve, which are
+	 * those of its eigenstrains: then the new temperatures' */
 	if (me->zstate_n || sp->model->neff)
 		stress_updates(sp, t, dt);
+	zone_eigenstrains(sp);
 	if (me->dem)
 		rc = tw_demc_solve(me->dem, t, dt);
 	else
 		rc = tw_fd_solve(&me->fd, sp->model->cfg.tol, sp->model->cfg.max_iter);
+	if (rc >= 0 && me->il_smax) {
+		int n = interlayer_solve(sp, 0);
+
+		rc = n < 0 ? n : interlayer_solve(sp, 1);
+	}
 	if (rc < 0)
 		return rc;
 	sp->iterations += rc;
@@ -276,6 +349,7 @@ void tw_mech_destroy(struct tw_specimen *sp)
 	else
 		tw_fd_free(&me->fd);
 	free(me->zstate);
+	free(me->il_smax);
 	free(me);
 	sp->mech = NULL;
 	free(sp->eps_last);

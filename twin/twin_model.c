@@ -41,6 +41,48 @@ double tw_gravel_strain(const struct tw_model *m, double T)
 	return v;
 }
 
+double tw_gravel_extra_cap(const struct tw_model *m, double T)
+{
+	double v = 0;
+
+	for (int k = 0; k < m->neff; k++) {
+		const struct tc_effect_ops *o = m->eff[k];
+
+		if ((o->hooks & TC_HOOK_GRAVEL) && o->gravel_heat)
+			v += o->gravel_heat(m->cfg.p[tc_effect_index(o->name)], T);
+	}
+	return v;
+}
+
+int tw_has_gravel_heat(const struct tw_model *m)
+{
+	for (int k = 0; k < m->neff; k++)
+		if ((m->eff[k]->hooks & TC_HOOK_GRAVEL) && m->eff[k]->gravel_heat)
+			return 1;
+	return 0;
+}
+
+int tw_interlayer_scale(const struct tw_model *m, struct tc_bond_ctx *b)
+{
+	int any = 0;
+
+	b->kn_scale = b->ks_scale = b->strength_scale = 1.0;
+	for (int k = 0; k < m->neff; k++) {
+		const struct tc_effect_ops *o = m->eff[k];
+
+		if ((o->hooks & TC_HOOK_INTERLAYER) && o->interlayer) {
+			o->interlayer(m->cfg.p[tc_effect_index(o->name)], b);
+			any = 1;
+		}
+	}
+	return any;
+}
+
+static double gravel_extra_cap_cb(void *arg, double T)
+{
+	return tw_gravel_extra_cap(arg, T);
+}
+
 static void collect_effects(struct tw_model *m)
 {
 	m->neff = 0;
@@ -184,7 +226,11 @@ static int specimen_advance(struct tw_specimen *sp, double t_from, double t_to, 
 
 		double w0 = tc_wall_now(), w1;
 
-		tw_thermal_step(&sp->th, air);
+		if (tw_has_gravel_heat(sp->model))
+			tw_thermal_step_latent(&sp->th, air, gravel_extra_cap_cb,
+					       (void *)sp->model);
+		else
+			tw_thermal_step(&sp->th, air);
 		t += dt;
 		specimen_sample(sp);
 		w1 = tc_wall_now();
@@ -543,7 +589,8 @@ int tc_twin_set_effect(struct tc_twin_model *tw, const char *name, int enabled, 
 					      ops->param[i].hi, ops->param[i].unit);
 	if (p)
 		memcpy(m->cfg.p[e], p, (size_t)ops->nparam * sizeof(double));
-	rebuild = (ops->hooks & TC_HOOK_STRESS_UPDATE) && m->cfg.enabled[e] != !!enabled;
+	rebuild = (ops->hooks & (TC_HOOK_STRESS_UPDATE | TC_HOOK_INTERLAYER)) &&
+		  m->cfg.enabled[e] != !!enabled;
 	m->cfg.enabled[e] = !!enabled;
 	collect_effects(m);
 	if (ops->hooks & TC_HOOK_BOUNDARY)

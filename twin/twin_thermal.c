@@ -25,6 +25,7 @@ void tw_thermal_free(struct tw_thermal *th)
 {
 	free(th->T);
 	free(th->cap);
+	free(th->T_old);
 	free(th->gx);
 	free(th->gy);
 	free(th->gz);
@@ -271,6 +272,44 @@ void tw_thermal_step(struct tw_thermal *th, double air)
 		th->T[n] = th->fixed[n] ? air : th->T[n] + r[n];
 	th->air = air;
 	th->t += th->dt;
+}
+
+/* The gravel's share of node n's volume (m³): its z layer touches cells k-1 and k. */
+static double node_gravel_volume(const struct tw_thermal *th, int n)
+{
+	int nxy = th->nx * th->ny, k = n / nxy, r = n % nxy, i = r % th->nx, j = r / th->nx;
+	double ax = (i == 0 || i == th->nx - 1) ? 0.5 : 1.0;
+	double ay = (j == 0 || j == th->ny - 1) ? 0.5 : 1.0;
+	double v = 0, half = th->dx * ax * th->dy * ay * th->dz / 2;
+
+	if (k > 0 && th->cell_mat[k - 1] == 1)
+		v += half;
+	if (k < th->nz - 1 && th->cell_mat[k] == 1)
+		v += half;
+	return v;
+}
+
+void tw_thermal_step_latent(struct tw_thermal *th, double air, double (*cx)(void *, double),
+			    void *arg)
+{
+	size_t N = (size_t)th->nx * th->ny * th->nz;
+
+	if (!th->T_old && !(th->T_old = malloc(N * sizeof(double)))) {
+		tw_thermal_step(th, air); /* out of memory: no latent heat rather than no heat */
+		return;
+	}
+	memcpy(th->T_old, th->T, N * sizeof(double));
+	tw_thermal_step(th, air);
+	for (size_t n = 0; n < N; n++) {
+		double vg, x;
+
+		if (th->fixed[n] || !(vg = node_gravel_volume(th, (int)n)))
+			continue;
+		x = vg * cx(arg, 0.5 * (th->T[n] + th->T_old[n]));
+		if (x > 0)
+			th->T[n] = th->T_old[n] + (th->T[n] - th->T_old[n]) * th->cap[n] /
+							(th->cap[n] + x);
+	}
 }
 
 double tw_thermal_at(const struct tw_thermal *th, int i, int j, int k)

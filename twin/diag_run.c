@@ -1,0 +1,1204 @@
+/*
+ * diag_run.c - the diagnosis engine (see diagnose.h): the twin on a session's own air history,
+ * the baseline's calibration, screening and refitting every candidate effect, and the choice of
+ * the missing ones.
+ */
+#include "diagnose.h"
+#include "diag_stats.h"
+#include "../core/core_program.h"
+#include "twin.h"
+
+#include <gsl/gsl_linalg.h>
+#include <gsl/gsl_vector.h>
+#include <gsl/gsl_errno.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+#define DEFAULT_STEP_S 10.0
+#define FD_STEP 0.02	     /* screening: a parameter step, as a fraction of its range */
+#define ACCEPT_BIC (-6.0)    /* EFFECTS.md §2 step 5 */
+#define ACCEPT_EXPLAINED 0.1 /* and it must remove a real part of the residual */
+#define CONFOUND_COS 0.95
+#define AIR_SMOOTH_S 60.0	     /* the chamber's air readings averaged over this */
+
+/* One set of effect settings to evaluate: the candidate (or joint) effects and their vectors. */
+struct trial {
+	int n;
+	const struct tc_effect_ops *ops[TC_DIAG_MAX_MISSING + 1];
+	double p[TC_DIAG_MAX_MISSING + 1][TC_EFFECT_MAX_PARAMS];
+};
+
+struct ctx {
+	const struct tc_diag_opts *o;
+	struct tc_session *s;
+	struct tc_config cfg;
+	struct tc_twin_model *tw;
+	size_t n;	/* sampled times */
+	size_t *idx;	/* their scans */
+	double *t, *air;
+	int nch;
+	int use[TC_MAX_CH];	 /* the twin predicts it, its sensor is not faulted */
+	double w[TC_MAX_CH];	 /* 1/σ */
+	double *meas;		 /* nch x n, channel-major */
+	double *base;		 /* baseline prediction, nch x n */
+	double *rows;		 /* tc_twin_run output, n x nch */
+	double rho;
+	int runs;
+	/* calibration */
+	int ncal;
+	const struct tc_effect_ops *cal[8];
+	double cal_p[8][TC_EFFECT_MAX_PARAMS];
+};
+
+static double now_wall(void)
+{
+	return tc_wall_now();
+}
+
+static void logf_(const struct ctx *x, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
+
+static void logf_(const struct ctx *x, const char *fmt, ...)
+{
+	va_list ap;
+
+	if (!x->o->log || x->o->quiet)
+		return;
+	va_start(ap, fmt);
+	fputs("diagnose: ", x->o->log);
+	vfprintf(x->o->log, fmt, ap);
+	fputc('\n', x->o->log);
+	va_end(ap);
+}
+
+/* ---- the session's data on the sampled times ---------------------------------------------- */
+
+static double interp(const double *tt, const double *v, size_t m, double t)
+{
+	size_t lo = 0, hi = m;
+
+	if (m == 0)
+		return NAN;
+	if (t <= tt[0])
+		return v[0];
+	if (t >= tt[m - 1])
+		return v[m - 1];
+	while (hi - lo > 1) {
+		size_t mid = (lo + hi) / 2;
+		if (tt[mid] <= t)
+			lo = mid;
+		else
+			hi = mid;
+	}
+	double f = (t - tt[lo]) / (tt[hi] - tt[lo]);
+	return v[lo] + f * (v[hi] - v[lo]);
+}
+
+/* Mean of the chamber's air readings within ±half of t (NaN if none): the readings carry the
+ * controller's sensor noise, which the twin would otherwise feel as air (the small reference
+ * beam follows the air within minutes), while the air itself is smooth on this scale. */
+static double air_mean(const struct tc_session *s, double t, double half, size_t *lo)
+{
+	double sum = 0;
+	int n = 0;
+
+	while (*lo < s->m && s->ch_time[*lo] < t - half)
+		(*lo)++;
+	for (size_t k = *lo; k < s->m && s->ch_time[k] <= t + half; k++)
+		if (isfinite(s->ch_air[k]))
+			sum += s->ch_air[k], n++;
+	return n ? sum / n : NAN;
+}
+
+/* The air the twin feels: the chamber's readings (smoothed over a minute), else the chamber
+ * channel of the rig. */
+static int air_history(struct ctx *x)
+{
+	const struct tc_session *s = x->s;
+	int air_ch = -1;
+	size_t lo = 0;
+
+	for (int c = 0; c < s->meta.nch; c++)
+		if (strcmp(s->meta.ch[c].specimen, "chamber") == 0 &&
+		    strcmp(s->meta.ch[c].kind, "temperature") == 0)
+			air_ch = c;
+	for (size_t i = 0; i < x->n; i++) {
+		double a = NAN;
+
+		if (s->m >= 2)
+			a = air_mean(s, x->t[i], AIR_SMOOTH_S / 2, &lo);
+		if (!isfinite(a) && s->m >= 2)
+			a = interp(s->ch_time, s->ch_air, s->m, x->t[i]);
+		if (!isfinite(a) && air_ch >= 0)
+			a = s->values[x->idx[i] * (size_t)s->meta.nch + (size_t)air_ch];
+		if (!isfinite(a))
+			a = i ? x->air[i - 1] : x->cfg.program.initial_C;
+		x->air[i] = a;
+	}
+	return 0;
+}
+
+static int sample(struct ctx *x, double step_s)
+{
+	const struct tc_session *s = x->s;
+	size_t cap = s->n, k = 0;
+	double next = 0;
+
+	x->idx = malloc((cap ? cap : 1) * sizeof(size_t));
+	if (!x->idx)
+		return -ENOMEM;
+	for (size_t i = 0; i < s->n; i++) {
+		if (s->time[i] + 1e-9 >= next || i == s->n - 1) {
+			x->idx[k++] = i;
+			next = s->time[i] + step_s;
+		}
+	}
+	x->n = k;
+	if (k < 20)
+		return tc_err(-EINVAL, "%s: %zu scans: too short a session to diagnose", s->path, k);
+	x->t = malloc(k * sizeof(double));
+	x->air = malloc(k * sizeof(double));
+	x->meas = malloc((size_t)x->nch * k * sizeof(double));
+	x->base = malloc((size_t)x->nch * k * sizeof(double));
+	x->rows = malloc((size_t)x->nch * k * sizeof(double));
+	if (!x->t || !x->air || !x->meas || !x->base || !x->rows)
+		return -ENOMEM;
+	for (size_t i = 0; i < k; i++) {
+		x->t[i] = s->time[x->idx[i]];
+		for (int c = 0; c < x->nch; c++)
+			x->meas[(size_t)c * k + i] = s->values[x->idx[i] * (size_t)s->meta.nch + c];
+	}
+	/* the twin starts at t = 0 */
+	if (x->t[0] > 0)
+		return tc_err(-EINVAL, "%s: the session's first scan is at %g s, not 0", s->path,
+			      x->t[0]);
+	return air_history(x);
+}
+
+/* ---- running the twin ------------------------------------------------------------------- */
+
+static void remove_offsets(const struct ctx *x, double *pred);
+
+static int set_trial(struct ctx *x, const struct trial *tr, int enable)
+{
+	for (int k = 0; k < tr->n; k++) {
+		int rc = tc_twin_set_effect(x->tw, tr->ops[k]->name, enable, enable ? tr->p[k] : NULL);
+		if (rc < 0)
+			return rc;
+	}
+	return 0;
+}
+
+/* Runs the twin and writes its prediction (channel-major) to pred, zeroed at t = 0 as the gauges
+ * were balanced at the start. */
+static int run_twin(struct ctx *x, double *pred)
+{
+	struct tc_twin_result res;
+	int rc = tc_twin_run(x->tw, x->t, x->air, x->n, x->rows, &res);
+
+	x->runs++;
+	if (rc < 0)
+		return rc;
+	for (int c = 0; c < x->nch; c++) {
+		int strain = x->cfg.ch[c].kind == TC_CH_STRAIN;
+		double z = strain ? x->rows[c] : 0.0;
+
+		for (size_t i = 0; i < x->n; i++)
+			pred[(size_t)c * x->n + i] = x->rows[i * (size_t)x->nch + c] - z;
+	}
+	remove_offsets(x, pred);
+	return 0;
+}
+
+/* The gauges were balanced at the start of the test with the noise of that moment, which leaves
+ * each strain channel an arbitrary constant against the twin: the prediction takes the
+ * measurement's mean over the initial hold (before the ramp) as its zero. */
+static void remove_offsets(const struct ctx *x, double *pred)
+{
+	double t_cool = x->cfg.program.initial_hold_s;
+
+	for (int c = 0; c < x->nch; c++) {
+		double s = 0;
+		size_t n = 0;
+
+		if (x->cfg.ch[c].kind != TC_CH_STRAIN)
+			continue;
+		for (size_t i = 0; i < x->n && x->t[i] < t_cool; i++) {
+			double e = x->meas[(size_t)c * x->n + i] - pred[(size_t)c * x->n + i];
+			if (isfinite(e))
+				s += e, n++;
+		}
+		if (n)
+			for (size_t i = 0; i < x->n; i++)
+				pred[(size_t)c * x->n + i] += s / (double)n;
+	}
+}
+
+static int measured_only(const struct tc_effect_ops *o)
+{
+	return o->hooks == TC_HOOK_MEASURED;
+}
+
+/* Applies a measured-value effect to a prediction, as the twin does after its physics. */
+static void apply_measured(const struct ctx *x, const struct tc_effect_ops *o, const double *p,
+			   double *pred)
+{
+	double state[TC_MAX_CH][16];
+
+	memset(state, 0, sizeof(state));
+	for (size_t i = 0; i < x->n; i++) {
+		for (int c = 0; c < x->nch; c++) {
+			const struct tc_channel_cfg *ch = &x->cfg.ch[c];
+			struct tc_reading_ctx r = {0};
+			double *v = &pred[(size_t)c * x->n + i];
+
+			if (!isfinite(*v))
+				continue;
+			r.is_strain = ch->kind == TC_CH_STRAIN;
+			r.channel = c;
+			r.t_s = x->t[i];
+			r.dt_s = i ? x->t[i] - x->t[i - 1] : 0;
+			r.T_C = r.is_strain ? (ch->partner_idx >= 0
+						       ? x->base[(size_t)ch->partner_idx * x->n + i]
+						       : x->air[i])
+					    : *v;
+			r.T0_C = x->cfg.program.initial_C;
+			r.value = *v;
+			r.state = state[c];
+			o->measured(p, &r);
+			*v = r.value;
+		}
+	}
+}
+
+/* The prediction with a trial's effects enabled (the physics re-run unless they only change
+ * what the instruments report). */
+static int predict_trial(struct ctx *x, const struct trial *tr, double *pred)
+{
+	struct trial phys = {0}, meas = {0};
+	int rc = 0;
+
+	for (int k = 0; k < tr->n; k++) {
+		struct trial *dst = measured_only(tr->ops[k]) ? &meas : &phys;
+		dst->ops[dst->n] = tr->ops[k];
+		memcpy(dst->p[dst->n], tr->p[k], sizeof(tr->p[k]));
+		dst->n++;
+	}
+	if (phys.n) {
+		rc = set_trial(x, &phys, 1);
+		if (rc >= 0)
+			rc = run_twin(x, pred);
+		set_trial(x, &phys, 0);
+		if (rc < 0)
+			return rc;
+	} else {
+		memcpy(pred, x->base, (size_t)x->nch * x->n * sizeof(double));
+	}
+	for (int k = 0; k < meas.n; k++)
+		apply_measured(x, meas.ops[k], meas.p[k], pred);
+	if (meas.n)
+		remove_offsets(x, pred);
+	return 0;
+}
+
+/* ---- residual vectors -------------------------------------------------------------------- */
+
+static size_t nres(const struct ctx *x)
+{
+	size_t m = 0;
+
+	for (int c = 0; c < x->nch; c++)
+		if (x->use[c])
+			m += x->n;
+	return m;
+}
+
+/* Weighted residual meas − pred of the used channels; missing samples are 0. The fits are
+ * ordinary weighted least squares: pre-whitening with the baseline's AR(1) would whiten away
+ * the very misfit that a missing effect leaves (its ρ is that of the misfit, ~1, not that of
+ * the noise). The correlation enters where it matters, in the evidence: n_eff. */
+static void residual(const struct ctx *x, const double *pred, double *r)
+{
+	size_t k = 0;
+
+	for (int c = 0; c < x->nch; c++) {
+		if (!x->use[c])
+			continue;
+		for (size_t i = 0; i < x->n; i++) {
+			double e = (x->meas[(size_t)c * x->n + i] - pred[(size_t)c * x->n + i]) * x->w[c];
+
+			r[k++] = isfinite(e) ? e : 0;
+		}
+	}
+}
+
+/* The pooled lag-1 autocorrelation of a weighted residual (nres values, channel by channel). */
+static double pooled_ar1(const struct ctx *x, const double *r)
+{
+	double sum = 0;
+	int k = 0;
+
+	for (int c = 0; c < x->nch; c++) {
+		if (!x->use[c])
+			continue;
+		sum += tc_diag_ar1(r + (size_t)k * x->n, x->n);
+		k++;
+	}
+	return k ? sum / k : 0;
+}
+
+static double ssq(const double *r, size_t m)
+{
+	double s = 0;
+
+	for (size_t i = 0; i < m; i++)
+		s += r[i] * r[i];
+	return s;
+}
+
+/* RMSE of the strain channels (µε, unweighted) and of the temperatures (°C). */
+static void rmse_of(const struct ctx *x, const double *pred, double *ue, double *C)
+{
+	double ss = 0, sT = 0;
+	size_t ms = 0, mT = 0;
+
+	for (int c = 0; c < x->nch; c++) {
+		if (!x->use[c])
+			continue;
+		int strain = x->cfg.ch[c].kind == TC_CH_STRAIN;
+		for (size_t i = 0; i < x->n; i++) {
+			double e = x->meas[(size_t)c * x->n + i] - pred[(size_t)c * x->n + i];
+			if (!isfinite(e))
+				continue;
+			if (strain)
+				ss += e * e, ms++;
+			else
+				sT += e * e, mT++;
+		}
+	}
+	*ue = ms ? sqrt(ss / (double)ms) : NAN;
+	*C = mT ? sqrt(sT / (double)mT) : NAN;
+}
+
+/* ---- nonlinear fits (GSL trust region) --------------------------------------------------- */
+
+/* A fit: which effects' which parameters, in [0, 1] scaled units. */
+struct fit {
+	struct ctx *x;
+	struct trial tr;
+	int q;
+	int eff_of[TC_DIAG_MAX_Q], par_of[TC_DIAG_MAX_Q];
+	int calibrate; /* fitting the baseline: the effects stay enabled */
+	double *pred;
+	int error;
+};
+
+static double unscale(const struct tc_effect_param *pp, double u)
+{
+	if (u < 0)
+		u = 0;
+	if (u > 1)
+		u = 1;
+	return pp->lo + u * (pp->hi - pp->lo);
+}
+
+static double scale(const struct tc_effect_param *pp, double v)
+{
+	return pp->hi > pp->lo ? (v - pp->lo) / (pp->hi - pp->lo) : 0;
+}
+
+static void fit_apply(struct fit *f, const double *u)
+{
+	for (int j = 0; j < f->q; j++) {
+		int e = f->eff_of[j], k = f->par_of[j];
+		f->tr.p[e][k] = unscale(&f->tr.ops[e]->param[k], u[j]);
+	}
+}
+
+/* The weighted residual at scaled parameters u (into r); its sum of squares, NaN on error. */
+static double fit_eval(struct fit *f, const double *u, double *r)
+{
+	struct ctx *x = f->x;
+	int rc;
+
+	fit_apply(f, u);
+	if (f->calibrate) {
+		rc = set_trial(x, &f->tr, 1);
+		if (rc >= 0)
+			rc = run_twin(x, f->pred);
+	} else {
+		rc = predict_trial(x, &f->tr, f->pred);
+	}
+	if (rc < 0) {
+		f->error = rc;
+		return NAN;
+	}
+	residual(x, f->pred, r);
+	return ssq(r, nres(x));
+}
+
+/* Solves (A + λ diag A) dx = −g for the q × q normal matrix A (Cholesky; GSL). */
+static int lm_step(const double *A, const double *g, int q, double lambda, double *dx)
+{
+	gsl_matrix *M = gsl_matrix_alloc((size_t)q, (size_t)q);
+	gsl_vector *b = gsl_vector_alloc((size_t)q), *xv = gsl_vector_alloc((size_t)q);
+	double dmax = 0;
+	int rc = -ENOMEM;
+
+	if (M && b && xv) {
+		for (int i = 0; i < q; i++)
+			dmax = fmax(dmax, A[i * q + i]);
+		for (int i = 0; i < q; i++) {
+			for (int j = 0; j < q; j++)
+				gsl_matrix_set(M, (size_t)i, (size_t)j, A[i * q + j]);
+			*gsl_matrix_ptr(M, (size_t)i, (size_t)i) +=
+				lambda * fmax(A[i * q + i], 1e-9 * dmax + 1e-300);
+			gsl_vector_set(b, (size_t)i, -g[i]);
+		}
+		gsl_set_error_handler_off();
+		rc = gsl_linalg_cholesky_decomp1(M) || gsl_linalg_cholesky_solve(M, b, xv) ? -EDOM : 0;
+		for (int i = 0; i < q && rc == 0; i++)
+			dx[i] = gsl_vector_get(xv, (size_t)i);
+	}
+	gsl_matrix_free(M);
+	gsl_vector_free(b);
+	gsl_vector_free(xv);
+	return rc;
+}
+
+/*
+ * Fits f's parameters from their current values by Levenberg–Marquardt in the scaled [0, 1]
+ * units of each parameter's bounds (steps clamped to them), with a finite-difference Jacobian
+ * of 2 % of the range: the twin's response is smooth on that scale, while a relative step of a
+ * fraction of a percent meets its solver tolerances (GSL's nlinear driver, with its own small
+ * difference steps, stalled in the valley that g and τ of relaxation make). The linear algebra
+ * is GSL's. Returns the final weighted SSR.
+ */
+static double run_fit(struct fit *f, int maxiter)
+{
+	struct ctx *x = f->x;
+	size_t m = nres(x);
+	int q = f->q;
+	double u[TC_DIAG_MAX_Q] = {0}, un[TC_DIAG_MAX_Q] = {0}, dx[TC_DIAG_MAX_Q] = {0};
+	double A[TC_DIAG_MAX_Q * TC_DIAG_MAX_Q], g[TC_DIAG_MAX_Q], h[TC_DIAG_MAX_Q];
+	double *r = malloc(m * sizeof(double)), *rn = malloc(m * sizeof(double));
+	double *J = malloc(m * (size_t)q * sizeof(double)), ssr = NAN, lambda = 1e-3;
+
+	f->pred = malloc((size_t)x->nch * x->n * sizeof(double));
+	if (!r || !rn || !J || !f->pred) {
+		f->error = -ENOMEM;
+		goto out;
+	}
+	for (int j = 0; j < q; j++)
+		u[j] = scale(&f->tr.ops[f->eff_of[j]]->param[f->par_of[j]],
+			     f->tr.p[f->eff_of[j]][f->par_of[j]]);
+	ssr = fit_eval(f, u, r);
+	for (int it = 0; it < maxiter && isfinite(ssr); it++) {
+		int accepted = 0;
+
+		for (int j = 0; j < q; j++) {
+			memcpy(un, u, sizeof(double) * (size_t)q);
+			h[j] = u[j] + 0.02 <= 1 ? 0.02 : -0.02;
+			un[j] += h[j];
+			if (!isfinite(fit_eval(f, un, rn)))
+				goto out;
+			for (size_t i = 0; i < m; i++)
+				J[(size_t)j * m + i] = (rn[i] - r[i]) / h[j];
+		}
+		for (int a = 0; a < q; a++) {
+			g[a] = 0;
+			for (size_t i = 0; i < m; i++)
+				g[a] += J[(size_t)a * m + i] * r[i];
+			for (int b = 0; b <= a; b++) {
+				double s = 0;
+				for (size_t i = 0; i < m; i++)
+					s += J[(size_t)a * m + i] * J[(size_t)b * m + i];
+				A[a * q + b] = A[b * q + a] = s;
+			}
+		}
+		for (int tries = 0; tries < 8 && !accepted; tries++, lambda *= 10) {
+			double moved = 0, s1;
+
+			if (lm_step(A, g, q, lambda, dx) < 0)
+				continue;
+			for (int j = 0; j < q; j++) {
+				un[j] = fmin(1, fmax(0, u[j] + dx[j]));
+				moved = fmax(moved, fabs(un[j] - u[j]));
+			}
+			if (moved < 1e-5)
+				break;
+			s1 = fit_eval(f, un, rn);
+			if (!isfinite(s1))
+				goto out;
+			if (s1 < ssr) {
+				double gain = (ssr - s1) / ssr;
+
+				memcpy(u, un, sizeof(double) * (size_t)q);
+				memcpy(r, rn, m * sizeof(double));
+				ssr = s1;
+				accepted = 1;
+				lambda = fmax(lambda / 100, 1e-7);
+				if (gain < 1e-5)
+					it = maxiter; /* converged */
+			}
+		}
+		if (!accepted)
+			break;
+	}
+	fit_apply(f, u);
+out:
+	free(r);
+	free(rn);
+	free(J);
+	free(f->pred);
+	f->pred = NULL;
+	return f->error < 0 ? NAN : ssr;
+}
+
+/* The parameters a fit of effect o takes: those the effect lets the diagnosis fit (at most
+ * TC_DIAG_MAX_Q, and only those that move the prediction: sens says so when given). */
+static int fit_params(const struct tc_effect_ops *o, int *out)
+{
+	int n = 0, nfit = o->nfit > 0 ? o->nfit : o->nparam;
+
+	for (int k = 0; k < nfit && n < TC_DIAG_MAX_Q; k++)
+		out[n++] = k;
+	return n;
+}
+
+/* ---- the steps ------------------------------------------------------------------------------ */
+
+static int noise_and_faults(struct ctx *x, struct tc_diagnosis *d)
+{
+	struct tc_diag_problem *p = &d->prob;
+
+	for (int c = 0; c < x->nch; c++)
+		x->use[c] = isfinite(x->base[(size_t)c * x->n + x->n / 2]);
+	/* the problem the localisation works on: every channel the twin predicts */
+	memset(p, 0, sizeof(*p));
+	p->n = x->n;
+	p->t = x->t;
+	p->t_cool = tc_program_phase_end(&x->cfg.program, TC_PHASE_INITIAL_HOLD);
+	p->T_start = x->cfg.program.initial_C;
+	for (int c = 0; c < x->nch; c++) {
+		const struct tc_channel_cfg *cc = &x->cfg.ch[c];
+		struct tc_diag_channel *ch;
+
+		if (!x->use[c])
+			continue;
+		ch = &p->ch[p->nch++];
+		tc_strlcpy(ch->name, cc->name, sizeof(ch->name));
+		ch->is_strain = cc->kind == TC_CH_STRAIN;
+		tc_strlcpy(ch->specimen, cc->specimen, sizeof(ch->specimen));
+		ch->depth_frac = cc->depth_frac;
+		ch->meas = x->meas + (size_t)c * x->n;
+		ch->pred = x->base + (size_t)c * x->n;
+		ch->resid = malloc(x->n * sizeof(double));
+		if (!ch->resid)
+			return -ENOMEM;
+		ch->T = x->meas + (size_t)(cc->kind == TC_CH_STRAIN ? cc->partner_idx : c) * x->n;
+	}
+	return 0;
+}
+
+static int phases(struct ctx *x, struct tc_diagnosis *d)
+{
+	int *ph = malloc(x->n * sizeof(int));
+
+	if (!ph)
+		return -ENOMEM;
+	/* from the recorded phase events, else the program's clock */
+	double t_ramp = NAN, t_final = NAN, t_done = NAN;
+	for (size_t e = 0; e < x->s->ne; e++) {
+		const struct tc_session_event *ev = &x->s->events[e];
+		if (strcmp(ev->kind, "phase") != 0)
+			continue;
+		if (strcmp(ev->text, "ramp") == 0)
+			t_ramp = ev->t;
+		else if (strcmp(ev->text, "final_hold") == 0)
+			t_final = ev->t;
+		else if (strcmp(ev->text, "done") == 0)
+			t_done = ev->t;
+	}
+	if (!isfinite(t_ramp))
+		t_ramp = tc_program_phase_end(&x->cfg.program, TC_PHASE_INITIAL_HOLD);
+	if (!isfinite(t_final))
+		t_final = tc_program_phase_end(&x->cfg.program, TC_PHASE_RAMP);
+	if (!isfinite(t_done))
+		t_done = tc_program_phase_end(&x->cfg.program, TC_PHASE_FINAL_HOLD);
+	for (size_t i = 0; i < x->n; i++)
+		ph[i] = x->t[i] < t_ramp ? 0 : x->t[i] < t_final ? 1 : x->t[i] < t_done ? 2 : 3;
+	d->prob.phase = ph;
+	d->prob.t_cool = t_ramp;
+	return 0;
+}
+
+static void weights(struct ctx *x, struct tc_diagnosis *d)
+{
+	double s_ue = 0;
+	int n_ue = 0;
+
+	tc_diag_residuals(&d->prob);
+	tc_diag_sensor_faults(&d->prob);
+	for (int k = 0, c = 0; c < x->nch; c++) {
+		if (!x->use[c])
+			continue;
+		struct tc_diag_channel *ch = &d->prob.ch[k++];
+		double sig = ch->sigma;
+
+		if (!(sig > 0))
+			sig = ch->is_strain ? 0.5 : 0.05;
+		/* a floor: the instrument's resolution, so an ideal channel does not dominate */
+		sig = fmax(sig, ch->is_strain ? 0.05 : 0.005);
+		x->w[c] = 1.0 / sig;
+		if (ch->fault)
+			x->use[c] = 0; /* a broken sensor is not fitted */
+		else if (ch->is_strain)
+			s_ue += sig * sig, n_ue++;
+	}
+	d->noise_ue = n_ue ? sqrt(s_ue / n_ue) : NAN;
+}
+
+/* Pooled AR(1) of the weighted residuals (per channel, averaged). */
+static void autocorrelation(struct ctx *x, struct tc_diagnosis *d)
+{
+	double sum = 0;
+	int k = 0;
+	double *e = malloc(x->n * sizeof(double));
+
+	if (!e)
+		return;
+	for (int c = 0; c < x->nch; c++) {
+		if (!x->use[c])
+			continue;
+		for (size_t i = 0; i < x->n; i++)
+			e[i] = (x->meas[(size_t)c * x->n + i] - x->base[(size_t)c * x->n + i]) * x->w[c];
+		sum += tc_diag_ar1(e, x->n);
+		k++;
+	}
+	free(e);
+	x->rho = k ? sum / k : 0;
+	d->rho = x->rho;
+	d->n_eff = tc_diag_n_eff(nres(x), x->rho);
+}
+
+/* Fits the parameters of the effects given with --effects to the session. */
+static int calibrate(struct ctx *x, struct tc_diagnosis *d)
+{
+	struct fit f = {.x = x, .calibrate = 1};
+
+	if (x->ncal == 0)
+		return 0;
+	for (int e = 0; e < x->ncal && e <= TC_DIAG_MAX_MISSING; e++) {
+		int pidx[TC_DIAG_MAX_Q], q = fit_params(x->cal[e], pidx);
+
+		f.tr.ops[f.tr.n] = x->cal[e];
+		memcpy(f.tr.p[f.tr.n], x->cal_p[e], sizeof(x->cal_p[e]));
+		for (int j = 0; j < q && f.q < TC_DIAG_MAX_Q; j++) {
+			f.eff_of[f.q] = f.tr.n;
+			f.par_of[f.q] = pidx[j];
+			f.q++;
+		}
+		f.tr.n++;
+	}
+	logf_(x, "calibrating %d parameters of %s", f.q, d->calibrated);
+	if (!isfinite(run_fit(&f, 12)))
+		return f.error < 0 ? f.error : tc_err(-EIO, "the calibration did not converge");
+	for (int e = 0; e < f.tr.n; e++) {
+		memcpy(x->cal_p[e], f.tr.p[e], sizeof(f.tr.p[e]));
+		memcpy(d->cal_p[e], f.tr.p[e], sizeof(f.tr.p[e]));
+	}
+	if (set_trial(x, &f.tr, 1) < 0)
+		return -EINVAL;
+	return run_twin(x, x->base);
+}
+
+/* Direction cosine of two weighted prediction differences. */
+static double cosine(const double *a, const double *b, size_t m)
+{
+	double ab = 0, aa = 0, bb = 0;
+
+	for (size_t i = 0; i < m; i++)
+		ab += a[i] * b[i], aa += a[i] * a[i], bb += b[i] * b[i];
+	return aa > 0 && bb > 0 ? ab / sqrt(aa * bb) : 0;
+}
+
+/* A candidate's screening: its effect at the defaults, one step per parameter, the linearised
+ * least-squares step from there. shape (m) gets the effect's change of the residual. */
+static int screen(struct ctx *x, struct tc_diag_candidate *cd, const struct tc_effect_ops *o,
+		  const double *r0, double *shape, double sigma2)
+{
+	size_t m = nres(x);
+	struct trial tr = {.n = 1, .ops = {o}};
+	double *pred = malloc((size_t)x->nch * x->n * sizeof(double));
+	double *rd = malloc(m * sizeof(double)), *J = NULL, *y = malloc(m * sizeof(double));
+	double beta[TC_DIAG_MAX_Q], ssr0 = ssq(r0, m), ssr1;
+	int q, pidx[TC_DIAG_MAX_Q], rc = 0, kept = 0;
+
+	if (!pred || !rd || !y) {
+		rc = -ENOMEM;
+		goto out;
+	}
+	for (int k = 0; k < o->nparam; k++)
+		tr.p[0][k] = o->param[k].def;
+	rc = predict_trial(x, &tr, pred);
+	if (rc < 0)
+		goto out;
+	residual(x, pred, rd);
+	for (size_t i = 0; i < m; i++)
+		shape[i] = r0[i] - rd[i]; /* what the effect at its defaults takes off the residual */
+	q = fit_params(o, pidx);
+	J = malloc(m * (size_t)q * sizeof(double));
+	if (!J) {
+		rc = -ENOMEM;
+		goto out;
+	}
+	for (int j = 0; j < q; j++) {
+		const struct tc_effect_param *pp = &o->param[pidx[j]];
+		double h = FD_STEP * (pp->hi - pp->lo), save = tr.p[0][pidx[j]];
+		double *col = J + (size_t)kept * m, norm = 0;
+
+		if (save + h > pp->hi)
+			h = -h;
+		tr.p[0][pidx[j]] = save + h;
+		rc = predict_trial(x, &tr, pred);
+		tr.p[0][pidx[j]] = save;
+		if (rc < 0)
+			goto out;
+		residual(x, pred, y);
+		/* column: d(prediction)/dp = −d(residual)/dp */
+		for (size_t i = 0; i < m; i++) {
+			col[i] = (rd[i] - y[i]) / h;
+			norm += col[i] * col[i];
+		}
+		if (norm > 1e-20 * (ssq(shape, m) + 1e-30) && norm > 0)
+			cd->pidx[kept++] = pidx[j];
+	}
+	cd->q = kept;
+	memcpy(cd->p, tr.p[0], sizeof(double) * (size_t)o->nparam);
+	/* from the defaults, the step δ that best removes what remains: rd ≈ J δ */
+	ssr1 = kept ? tc_diag_lsq(rd, m, J, kept, beta) : ssq(rd, m);
+	if (!isfinite(ssr1))
+		ssr1 = ssq(rd, m);
+	for (int j = 0; j < kept; j++) {
+		const struct tc_effect_param *pp = &o->param[cd->pidx[j]];
+		double v = cd->p[cd->pidx[j]] + beta[j];
+		cd->p[cd->pidx[j]] = v < pp->lo ? pp->lo : v > pp->hi ? pp->hi : v;
+	}
+	/* and the effect off is always possible */
+	if (ssr1 > ssr0)
+		ssr1 = ssr0;
+	cd->explained = ssr0 > 0 ? 1 - ssr1 / ssr0 : 0;
+	cd->score = (ssr0 - ssr1) / sigma2;
+out:
+	free(pred);
+	free(rd);
+	free(y);
+	free(J);
+	return rc;
+}
+
+static int cmp_candidate(const void *a, const void *b)
+{
+	const struct tc_diag_candidate *x = a, *y = b;
+	double kx = x->refitted ? x->delta_bic : 1e300, ky = y->refitted ? y->delta_bic : 1e300;
+
+	if (x->refitted != y->refitted)
+		return x->refitted ? -1 : 1;
+	if (x->refitted)
+		return kx < ky ? -1 : kx > ky;
+	return x->explained < y->explained ? 1 : x->explained > y->explained ? -1 : 0;
+}
+
+/* A full fit of one or more candidates together; returns the weighted SSR. */
+static double refit(struct ctx *x, struct tc_diag_candidate *const *cs, int nc, int maxiter)
+{
+	struct fit f = {.x = x};
+
+	for (int e = 0; e < nc; e++) {
+		const struct tc_effect_ops *o = tc_effect_find(cs[e]->effect);
+		f.tr.ops[e] = o;
+		memcpy(f.tr.p[e], cs[e]->p, sizeof(double) * (size_t)o->nparam);
+		for (int j = 0; j < cs[e]->q && f.q < TC_DIAG_MAX_Q; j++) {
+			f.eff_of[f.q] = e;
+			f.par_of[f.q] = cs[e]->pidx[j];
+			f.q++;
+		}
+	}
+	f.tr.n = nc;
+	if (f.q == 0)
+		return NAN;
+	double ssr = run_fit(&f, maxiter);
+	for (int e = 0; e < nc; e++)
+		memcpy(cs[e]->p, f.tr.p[e], sizeof(double) * (size_t)f.tr.ops[e]->nparam);
+	return ssr;
+}
+
+/* The evidence for a fitted trial: ΔBIC against ssr0, with n_eff from the AR(1) of what the
+ * fit leaves (white noise if the trial explains the misfit: n_eff ≈ n; a smooth leftover: few
+ * independent samples, weak evidence). Also the strain RMSE with the trial. */
+static double evidence(struct ctx *x, const struct trial *tr, double ssr0, double ssr1, int q,
+		       double *rmse_ue, double *n_eff)
+{
+	size_t m = nres(x);
+	double *pred = malloc((size_t)x->nch * x->n * sizeof(double)), *r = malloc(m * sizeof(double));
+	double dbic = NAN, dummy;
+
+	if (pred && r && predict_trial(x, tr, pred) >= 0) {
+		residual(x, pred, r);
+		*n_eff = tc_diag_n_eff(m, pooled_ar1(x, r));
+		dbic = tc_diag_delta_bic(ssr0, ssr1, q, *n_eff);
+		rmse_of(x, pred, rmse_ue, &dummy);
+	}
+	free(pred);
+	free(r);
+	return dbic;
+}
+
+static int at_bound(const struct tc_diag_candidate *c)
+{
+	const struct tc_effect_ops *o = tc_effect_find(c->effect);
+
+	for (int j = 0; j < c->q; j++) {
+		const struct tc_effect_param *pp = &o->param[c->pidx[j]];
+		double v = c->p[c->pidx[j]], eps = 1e-3 * (pp->hi - pp->lo);
+		if (v <= pp->lo + eps || v >= pp->hi - eps)
+			return 1;
+	}
+	return 0;
+}
+
+static int candidates(struct ctx *x, struct tc_diagnosis *d)
+{
+	size_t m = nres(x);
+	double *r0 = malloc(m * sizeof(double)), ssr0, sigma2;
+	double **shape = calloc(TC_DIAG_MAX_CAND, sizeof(double *));
+	int rc = 0, n = 0;
+
+	if (!r0 || !shape)
+		return -ENOMEM;
+	residual(x, x->base, r0);
+	ssr0 = ssq(r0, m);
+	sigma2 = ssr0 / (double)m; /* the baseline residual's variance (weighted: ~1 at the noise) */
+	if (sigma2 < 1)
+		sigma2 = 1;
+	for (int i = 0; i < tc_effect_count() && n < TC_DIAG_MAX_CAND; i++) {
+		const struct tc_effect_ops *o = tc_effect_at(i);
+		struct tc_diag_candidate *cd = &d->cand[n];
+
+		if (tc_twin_get_effect(x->tw, o->name, NULL) == 1)
+			continue; /* enabled already */
+		memset(cd, 0, sizeof(*cd));
+		tc_strlcpy(cd->effect, o->name, sizeof(cd->effect));
+		cd->delta_bic = cd->rmse_ue = NAN;
+		shape[n] = malloc(m * sizeof(double));
+		if (!shape[n]) {
+			rc = -ENOMEM;
+			break;
+		}
+		rc = screen(x, cd, o, r0, shape[n], sigma2);
+		if (rc < 0)
+			break;
+		logf_(x, "screened %-20s explains %5.1f %%", o->name, 100 * cd->explained);
+		n++;
+	}
+	d->ncand = n;
+	/* confounded: another candidate's effect on the channels nearly parallel to this one's */
+	for (int a = 0; a < n && rc >= 0; a++) {
+		size_t len = 0;
+		for (int b = 0; b < n; b++) {
+			if (a == b || fabs(cosine(shape[a], shape[b], m)) < CONFOUND_COS)
+				continue;
+			len += (size_t)snprintf(d->cand[a].confounded_with + len,
+						sizeof(d->cand[a].confounded_with) - len, "%s%s",
+						len ? ", " : "", d->cand[b].effect);
+			if (len >= sizeof(d->cand[a].confounded_with))
+				break;
+		}
+	}
+	/* refit the best few */
+	if (rc >= 0) {
+		int order[TC_DIAG_MAX_CAND];
+		for (int i = 0; i < n; i++)
+			order[i] = i;
+		for (int i = 0; i < n; i++)
+			for (int j = i + 1; j < n; j++)
+				if (d->cand[order[j]].explained > d->cand[order[i]].explained) {
+					int t = order[i];
+					order[i] = order[j];
+					order[j] = t;
+				}
+		int nref = x->o->refit > 0 ? x->o->refit : 3;
+		for (int k = 0; k < n && k < nref; k++) {
+			struct tc_diag_candidate *cd = &d->cand[order[k]];
+			double ssr1, neff = NAN;
+
+			if (cd->explained <= 0.001 || cd->q == 0)
+				continue;
+			ssr1 = refit(x, &cd, 1, 10);
+			if (isfinite(ssr1)) {
+				struct trial tr = {.n = 1, .ops = {tc_effect_find(cd->effect)}};
+				if (ssr1 > ssr0)
+					ssr1 = ssr0;
+				cd->refitted = 1;
+				cd->explained = ssr0 > 0 ? 1 - ssr1 / ssr0 : 0;
+				cd->at_bound = at_bound(cd);
+				memcpy(tr.p[0], cd->p, sizeof(tr.p[0]));
+				cd->delta_bic = evidence(x, &tr, ssr0, ssr1, cd->q, &cd->rmse_ue, &neff);
+				logf_(x, "refitted %-20s explains %5.1f %%, ΔBIC %.1f (n_eff %.0f)",
+				      cd->effect, 100 * cd->explained, cd->delta_bic, neff);
+			}
+		}
+	}
+	for (int i = 0; i < n; i++)
+		free(shape[i]);
+	free(shape);
+	free(r0);
+	if (rc >= 0)
+		qsort(d->cand, (size_t)n, sizeof(d->cand[0]), cmp_candidate);
+	return rc;
+}
+
+static int acceptable(const struct tc_diag_candidate *c)
+{
+	return c->refitted && c->delta_bic < ACCEPT_BIC && c->explained >= ACCEPT_EXPLAINED &&
+	       !c->at_bound;
+}
+
+/* The missing effects: the best acceptable candidate, then others while a joint fit pays. */
+static int choose_missing(struct ctx *x, struct tc_diagnosis *d)
+{
+	size_t m = nres(x);
+	double *r = malloc(m * sizeof(double)), ssr_cur;
+	struct tc_diag_candidate joint[TC_DIAG_MAX_MISSING], *jp[TC_DIAG_MAX_MISSING];
+	int nj = 0;
+
+	if (!r)
+		return -ENOMEM;
+	d->nmissing = 0;
+	d->rmse_ue_missing = d->rmse_ue;
+	for (int i = 0; i < d->ncand && !acceptable(&d->cand[i]); i++)
+		;
+	if (d->ncand == 0 || !acceptable(&d->cand[0])) {
+		free(r);
+		return 0;
+	}
+	residual(x, x->base, r);
+	joint[0] = d->cand[0];
+	jp[0] = &joint[0];
+	nj = 1;
+	d->missing[d->nmissing++] = 0;
+	d->cand[0].accepted = 1;
+	ssr_cur = ssq(r, m) * (1 - d->cand[0].explained);
+	for (int i = 1; i < d->ncand && nj < TC_DIAG_MAX_MISSING; i++) {
+		struct tc_diag_candidate *c = &d->cand[i];
+		struct tc_diag_candidate save[TC_DIAG_MAX_MISSING];
+		double ssr2, dbic;
+		int q = c->q;
+
+		if (!c->refitted || c->delta_bic >= ACCEPT_BIC || c->q == 0)
+			continue;
+		memcpy(save, joint, sizeof(joint));
+		joint[nj] = *c;
+		jp[nj] = &joint[nj];
+		ssr2 = refit(x, jp, nj + 1, 10);
+		dbic = NAN;
+		if (isfinite(ssr2)) {
+			struct trial tr = {.n = nj + 1};
+			double rm, neff;
+
+			for (int k = 0; k <= nj; k++) {
+				tr.ops[k] = tc_effect_find(joint[k].effect);
+				memcpy(tr.p[k], joint[k].p, sizeof(tr.p[k]));
+			}
+			dbic = evidence(x, &tr, ssr_cur, ssr2, q, &rm, &neff);
+		}
+		logf_(x, "with %s added: ΔBIC %.1f", c->effect, dbic);
+		if (isfinite(dbic) && dbic < ACCEPT_BIC && !at_bound(&joint[nj])) {
+			c->accepted = 1;
+			d->missing[d->nmissing++] = i;
+			ssr_cur = ssr2;
+			nj++;
+		} else {
+			memcpy(joint, save, sizeof(joint));
+		}
+	}
+	/* the parameters of the joint fit are what enabling them gives */
+	for (int k = 0; k < nj; k++)
+		memcpy(d->cand[d->missing[k]].p, joint[k].p, sizeof(joint[k].p));
+	{
+		struct trial tr = {.n = nj};
+		double *pred = malloc((size_t)x->nch * x->n * sizeof(double)), dummy;
+		for (int k = 0; k < nj; k++) {
+			tr.ops[k] = tc_effect_find(joint[k].effect);
+			memcpy(tr.p[k], joint[k].p, sizeof(tr.p[k]));
+		}
+		if (pred && predict_trial(x, &tr, pred) >= 0)
+			rmse_of(x, pred, &d->rmse_ue_missing, &dummy);
+		free(pred);
+	}
+	free(r);
+	return 0;
+}
+
+/* ---- the whole ----------------------------------------------------------------------------- */
+
+static int parse_effects(struct ctx *x, struct tc_diagnosis *d, const char *list)
+{
+	char buf[512], *save = NULL;
+	size_t len = 0;
+
+	if (!list || !list[0])
+		return 0;
+	tc_strlcpy(buf, list, sizeof(buf));
+	for (char *tok = strtok_r(buf, ",", &save); tok; tok = strtok_r(NULL, ",", &save)) {
+		const struct tc_effect_ops *o = tc_effect_find(tok);
+		if (!o)
+			return tc_err(-EINVAL, "--effects: %s", tc_err_msg());
+		if (x->ncal == 8)
+			return tc_err(-EINVAL, "--effects: at most 8 effects");
+		x->cal[x->ncal] = o;
+		tc_strlcpy(d->cal_effect[x->ncal], o->name, sizeof(d->cal_effect[0]));
+		for (int k = 0; k < o->nparam; k++)
+			x->cal_p[x->ncal][k] = o->param[k].def;
+		x->ncal++;
+		len += (size_t)snprintf(d->calibrated + len, sizeof(d->calibrated) - len, "%s%s",
+					len ? "," : "", o->name);
+	}
+	d->ncal = x->ncal;
+	return 0;
+}
+
+static int setup(struct ctx *x, const char *path, struct tc_diagnosis *d)
+{
+	struct tc_twin_opts to;
+	struct tc_twin_info info;
+	char label[600];
+	int rc;
+
+	rc = tc_session_read(path, &x->s);
+	if (rc < 0)
+		return rc;
+	if (!x->s->config[0])
+		return tc_err(-EINVAL, "%s: /config is empty: the session does not say what it ran "
+				       "with",
+			      path);
+	snprintf(label, sizeof(label), "%s:/config", path);
+	rc = tc_config_load_text(&x->cfg, x->s->config, label);
+	if (rc < 0)
+		return rc;
+	if (x->cfg.nch != x->s->meta.nch)
+		return tc_err(-EINVAL, "%s: /config has %d channels, /acq/channels %d", path,
+			      x->cfg.nch, x->s->meta.nch);
+	x->nch = x->cfg.nch;
+	rc = sample(x, x->o->step_s > 0 ? x->o->step_s : DEFAULT_STEP_S);
+	if (rc < 0)
+		return rc;
+	tc_twin_opts_init(&to);
+	to.config = x->o->twin_config;
+	to.gravel = x->o->gravel;
+	to.quiet = 1;
+	rc = tc_twin_create(&x->tw, &x->cfg, &to);
+	if (rc < 0)
+		return rc;
+	rc = parse_effects(x, d, x->o->effects);
+	for (int e = 0; rc >= 0 && e < x->ncal; e++)
+		rc = tc_twin_set_effect(x->tw, x->cal[e]->name, 1, x->cal_p[e]);
+	if (rc < 0)
+		return rc;
+	tc_twin_info(x->tw, &info);
+	tc_strlcpy(d->gravel, info.gravel_name, sizeof(d->gravel));
+	tc_strlcpy(d->enabled, info.effects, sizeof(d->enabled));
+	return 0;
+}
+
+int tc_diagnose(const char *path, const struct tc_diag_opts *o, struct tc_diagnosis **out)
+{
+	struct tc_diagnosis *d = calloc(1, sizeof(*d));
+	struct ctx x = {.o = o};
+	double t0 = now_wall(), dummy;
+	int rc;
+
+	if (!d)
+		return tc_err(-ENOMEM, "out of memory");
+	tc_strlcpy(d->session, path, sizeof(d->session));
+	rc = setup(&x, path, d);
+	if (rc >= 0) {
+		logf_(&x, "%s: %zu samples every %.0f s, twin with %s gravel, effects %s", path, x.n,
+		      o->step_s > 0 ? o->step_s : DEFAULT_STEP_S, d->gravel, d->enabled);
+		rc = run_twin(&x, x.base);
+	}
+	if (rc >= 0)
+		rc = noise_and_faults(&x, d);
+	if (rc >= 0)
+		rc = phases(&x, d);
+	if (rc >= 0) {
+		weights(&x, d);
+		autocorrelation(&x, d);
+		rc = calibrate(&x, d);
+	}
+	if (rc >= 0) {
+		/* localisation and signatures on the (calibrated) baseline */
+		tc_diag_residuals(&d->prob);
+		tc_diag_where(&d->prob, o->window_s > 0 ? o->window_s : 900, &d->where);
+		tc_diag_signature(&d->prob, &d->sig);
+		rmse_of(&x, x.base, &d->rmse_ue, &d->rmse_C);
+		rc = candidates(&x, d);
+	}
+	if (rc >= 0)
+		rc = choose_missing(&x, d);
+	d->runs = x.runs;
+	d->wall_s = now_wall() - t0;
+	/* keep what the problem points to */
+	if (rc >= 0) {
+		size_t bytes = x.n * (2 + 2 * (size_t)x.nch) * sizeof(double);
+		d->buf = malloc(bytes);
+		if (!d->buf) {
+			rc = -ENOMEM;
+		} else {
+			double *t = d->buf, *meas = t + x.n, *pred = meas + (size_t)x.nch * x.n;
+			double *res = pred + (size_t)x.nch * x.n;
+			(void)res;
+			memcpy(t, x.t, x.n * sizeof(double));
+			memcpy(meas, x.meas, (size_t)x.nch * x.n * sizeof(double));
+			memcpy(pred, x.base, (size_t)x.nch * x.n * sizeof(double));
+			d->prob.t = t;
+			for (int k = 0; k < d->prob.nch; k++) {
+				struct tc_diag_channel *ch = &d->prob.ch[k];
+				size_t off_m = (size_t)(ch->meas - x.meas);
+				size_t off_T = (size_t)(ch->T - x.meas);
+				ch->meas = meas + off_m;
+				ch->pred = pred + off_m;
+				ch->T = meas + off_T;
+			}
+		}
+	}
+	(void)dummy;
+	if (x.tw)
+		tc_twin_destroy(x.tw);
+	tc_config_free(&x.cfg);
+	tc_session_free(x.s);
+	free(x.idx);
+	free(x.t);
+	free(x.air);
+	free(x.meas);
+	free(x.base);
+	free(x.rows);
+	if (rc < 0) {
+		tc_diagnosis_free(d);
+		return rc;
+	}
+	*out = d;
+	return 0;
+}
+
+void tc_diagnosis_free(struct tc_diagnosis *d)
+{
+	if (!d)
+		return;
+	for (int k = 0; k < d->prob.nch; k++)
+		free(d->prob.ch[k].resid);
+	free((void *)d->prob.phase);
+	free(d->buf);
+	free(d);
+}

@@ -1,0 +1,100 @@
+/*
+ * diagnose.h - finding the missing physics (DESIGN.md "Diagnosis"): run the twin on a session's
+ * own chamber history, locate where it fails, describe what the residual looks like, and name
+ * the effect that is missing by trying every effect not enabled with its parameters fitted to the
+ * residual, ranked by how much residual it removes and by ΔBIC so that extra parameters must pay
+ * for themselves. The command (`tcrig diagnose`), its JSON, its history and its report sections
+ * are in app/app_diagnose.c; this is the engine.
+ *
+ * Method (EFFECTS.md §2, with what this build does where it differs):
+ *  0. The residual of every channel the twin predicts (strain gauges in µε, temperature sensors
+ *     in °C), each channel weighted by its own noise σ (scan-to-scan scatter), so that strains
+ *     and temperatures count alike; pre-whitened with the pooled AR(1) coefficient, n_eff the
+ *     effective number of independent samples.
+ *  1. The baseline: the effects the user enables for the diagnosis (--effects) have their
+ *     parameters fitted to the session (GSL's trust-region nonlinear least squares); effects
+ *     enabled in the configuration keep their configured parameters (a material's α(T) comes
+ *     from its own calibration, not from the session being diagnosed).
+ *  2. Screening: for each effect not enabled, the twin is run with the effect at its default
+ *     parameters and with each parameter stepped (finite differences), and the linearised
+ *     least-squares step from there gives the residual it could remove. Effects that only
+ *     change what an instrument reports (the "measured" hook) are applied to the twin's true
+ *     values without re-running the physics.
+ *  3. Refit: the best candidates are fitted fully (trust-region LM from the screening estimate),
+ *     ΔBIC = n_eff ln(SSR₁/SSR₀) + q ln n_eff; an effect is missing when ΔBIC < −6, it removes a
+ *     real part of the residual, and its parameters are inside their bounds. A second and third
+ *     effect are added while a joint fit still pays.
+ *  4. Confounding: a candidate whose effect on the channels is (nearly) parallel to another's, or
+ *     to a parameter of an enabled effect, is reported as confounded with it (|cos| > 0.95).
+ */
+#ifndef TC_TWIN_DIAGNOSE_H
+#define TC_TWIN_DIAGNOSE_H
+
+#include "../config/config.h"
+#include "../replay/session.h"
+#include "diag_locate.h"
+
+#define TC_DIAG_MAX_CAND 32
+#define TC_DIAG_MAX_Q 8
+#define TC_DIAG_MAX_MISSING 3
+
+struct tc_diag_opts {
+	const char *twin_config; /* twin.conf (NULL: beside the rig's default config) */
+	const char *effects;	 /* effects to enable and calibrate, "a,b" (NULL: none) */
+	const char *gravel;	 /* gravel model override (NULL: the twin's config) */
+	double step_s;		 /* use a sample every step_s of the session (default 10 s) */
+	double window_s;	 /* failing windows (default 900 s) */
+	int refit;		 /* candidates refitted fully (default 3) */
+	int quiet;
+	FILE *log;		 /* progress, or NULL */
+};
+
+struct tc_diag_candidate {
+	char effect[32];
+	int q;				/* parameters fitted */
+	int pidx[TC_DIAG_MAX_Q];	/* their indexes in the effect's parameter vector */
+	double p[16];			/* the effect's whole vector at the fit */
+	double explained;		/* fraction of the weighted residual SS it removes */
+	double delta_bic;		/* NaN if not refitted */
+	double score;			/* screening: SS removed / σ² (an LM statistic) */
+	double rmse_ue;			/* strain RMSE with it enabled at p (NaN if not refitted) */
+	int refitted, at_bound, accepted;
+	char confounded_with[160];	/* "alpha_T, gauge_drift" */
+};
+
+struct tc_diag_history_row {
+	char time_utc[32];
+	char effects[256];
+	double rmse_ue;
+	double rmse_C;
+};
+
+struct tc_diagnosis {
+	char session[512];
+	char gravel[16];
+	char enabled[256];		/* effects enabled in the twin for the diagnosis */
+	char calibrated[256];		/* those fitted to the session */
+	int ncal;			/* calibrated effects and their fitted vectors */
+	char cal_effect[8][32];
+	double cal_p[8][16];
+	struct tc_diag_problem prob;	/* on the sampled times, with the baseline's predictions */
+	struct tc_diag_where where;
+	struct tc_diag_signature sig;
+	double rmse_ue, rmse_C;		/* baseline (after calibration) */
+	double rho, n_eff;
+	int ncand;
+	struct tc_diag_candidate cand[TC_DIAG_MAX_CAND]; /* best first */
+	int nmissing;
+	int missing[TC_DIAG_MAX_MISSING]; /* indexes into cand */
+	double rmse_ue_missing;		/* strain RMSE with the missing effects added */
+	double noise_ue;		/* the strain channels' pooled noise σ */
+	int runs;			/* twin runs made */
+	double wall_s;
+	/* storage */
+	double *buf;
+};
+
+int tc_diagnose(const char *session_path, const struct tc_diag_opts *o, struct tc_diagnosis **out);
+void tc_diagnosis_free(struct tc_diagnosis *d);
+
+#endif
