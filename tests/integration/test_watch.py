@@ -16,7 +16,7 @@ SENSOR_FAULTS = '''    faults = ( { channel = "free-3/5"; kind = "flat"; start_s
                { channel = "composite-3/5"; kind = "open"; start_s = 5000.0; duration_s = 300.0; },
                { channel = "reference-1/2"; kind = "dropout"; start_s = 9000.0; duration_s = 40.0; } );
 '''
-TRUTH_LINE = '    truth = "simple";          # truth model: "simple" or a twin-style config file\n'
+TRUTH_LINE = '    truth = "simple";            # truth model: "twin" (the FDM-DEM twin, twin.conf), "simple"\n'
 
 
 def events(path):
