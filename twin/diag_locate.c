@@ -284,6 +284,15 @@ static double shape_hold_decay(const struct shape_ctx *x, int c, size_t i, doubl
 	return exp(-(x->p->t[i] - x->t_hold) / param);
 }
 
+/* In the final hold: growing as ln(1 + t/τ) from its start (creep, physical hardening). */
+static double shape_hold_growth(const struct shape_ctx *x, int c, size_t i, double param)
+{
+	(void)c;
+	if (x->p->phase[i] < 2 || !isfinite(x->t_hold))
+		return 0.0;
+	return log1p((x->p->t[i] - x->t_hold) / param);
+}
+
 /* cooling rate of each channel's temperature, °C/h, over ±5 min */
 static double *cooling_rate(const struct tc_diag_problem *p, const double *T)
 {
@@ -447,6 +456,17 @@ void tc_diag_signature(const struct tc_diag_problem *p, struct tc_diag_signature
 	if (best >= 0)
 		add_shape(s, "hold_decay", best, best_p, best_amp, p->nch,
 			  "decays in the final hold with a time constant of about %.0f min",
+			  best_p / 60);
+	best = -1;
+	for (double tau = 300; tau <= 7200; tau *= 2) {
+		e = fit_shape(&x, shape_hold_growth, tau, amp, ss);
+		if (e > best)
+			best = e, best_p = tau, memcpy(best_amp, amp, sizeof(amp));
+	}
+	if (best >= 0)
+		add_shape(s, "hold_growth", best, best_p, best_amp, p->nch,
+			  "grows through the final hold as ln(1 + t/%.0f min) at a constant "
+			  "temperature (creep, physical hardening)",
 			  best_p / 60);
 	qsort(s->shape, (size_t)s->nshapes, sizeof(s->shape[0]), cmp_shape);
 	for (int c = 0; c < p->nch; c++)

@@ -69,10 +69,11 @@ void tc_diag_residuals(struct tc_diag_problem *p);
 void tc_diag_where(const struct tc_diag_problem *p, double window_s, struct tc_diag_where *w);
 
 struct tc_diag_shape {
-	char name[32];	/* time, temperature, cooling_rate, step_below, hold_decay */
+	char name[32];	/* time, temperature, cooling_rate, step_below, hold_decay,
+			 * hold_growth */
 	char text[160]; /* what it means, in words */
 	double explained; /* fraction of the strain residual's sum of squares it takes */
-	double param;	  /* step_below: the temperature; hold_decay: the time constant, s */
+	double param;	  /* step_below: the temperature; hold_*: the time constant, s */
 	double amp[TC_MAX_CH]; /* per channel amplitude (µε per unit of the shape) */
 };
 

@@ -20,6 +20,7 @@
 #define ACCEPT_BIC (-6.0)    /* EFFECTS.md §2 step 5 */
 #define ACCEPT_EXPLAINED 0.1 /* and it must remove a real part of the residual */
 #define CONFOUND_COS 0.95
+#define REFIT_MIN 0.02	     /* screened below this: not refitted, not tried again */
 #define AIR_SMOOTH_S 60.0	     /* the chamber's air readings averaged over this */
 
 /* One set of effect settings to evaluate: the candidate (or joint) effects and their vectors. */
@@ -723,67 +724,87 @@ static double cosine(const double *a, const double *b, size_t m)
 	return aa > 0 && bb > 0 ? ab / sqrt(aa * bb) : 0;
 }
 
-/* A candidate's screening: its effect at the defaults, one step per parameter, the linearised
- * least-squares step from there. shape (m) gets the effect's change of the residual. */
-static int screen(struct ctx *x, struct tc_diag_candidate *cd, const struct tc_effect_ops *o,
-		  const double *r0, double *shape, double sigma2)
+/* A candidate's screening on top of the effects of `base` (none at first, the accepted ones
+ * later): its effect at the defaults, one step per parameter, the linearised least-squares step
+ * from there, and the prediction at that step evaluated for real, so that a poor linearisation
+ * cannot claim what the twin does not do. r0: the residual with base alone. shape (m) gets what
+ * the effect at its defaults takes off r0. */
+static int screen(struct ctx *x, const struct trial *base, struct tc_diag_candidate *cd,
+		  const struct tc_effect_ops *o, const double *r0, double *shape, double sigma2)
 {
 	size_t m = nres(x);
-	struct trial tr = {.n = 1, .ops = {o}};
+	struct trial tr = *base;
+	int me = tr.n++;
 	double *pred = malloc((size_t)x->nch * x->n * sizeof(double));
 	double *rd = malloc(m * sizeof(double)), *J = NULL, *y = malloc(m * sizeof(double));
-	double beta[TC_DIAG_MAX_Q], ssr0 = ssq(r0, m), ssr1;
+	double beta[TC_DIAG_MAX_Q], ssr0 = ssq(r0, m), ssr1, ssr_def;
 	int q, pidx[TC_DIAG_MAX_Q], rc = 0, kept = 0;
 
+	tr.ops[me] = o;
 	if (!pred || !rd || !y) {
 		rc = -ENOMEM;
 		goto out;
 	}
 	for (int k = 0; k < o->nparam; k++)
-		tr.p[0][k] = o->param[k].def;
+		tr.p[me][k] = o->param[k].def;
 	rc = predict_trial(x, &tr, pred);
 	if (rc < 0)
 		goto out;
 	residual(x, pred, rd);
+	ssr_def = ssq(rd, m);
 	for (size_t i = 0; i < m; i++)
 		shape[i] = r0[i] - rd[i]; /* what the effect at its defaults takes off the residual */
 	q = fit_params(o, pidx);
-	J = malloc(m * (size_t)q * sizeof(double));
+	J = malloc(m * (size_t)(q ? q : 1) * sizeof(double));
 	if (!J) {
 		rc = -ENOMEM;
 		goto out;
 	}
 	for (int j = 0; j < q; j++) {
 		const struct tc_effect_param *pp = &o->param[pidx[j]];
-		double h = FD_STEP * (pp->hi - pp->lo), save = tr.p[0][pidx[j]];
+		double h = FD_STEP * (pp->hi - pp->lo), save = tr.p[me][pidx[j]];
 		double *col = J + (size_t)kept * m, norm = 0;
 
 		if (save + h > pp->hi)
 			h = -h;
-		tr.p[0][pidx[j]] = save + h;
+		tr.p[me][pidx[j]] = save + h;
 		rc = predict_trial(x, &tr, pred);
-		tr.p[0][pidx[j]] = save;
+		tr.p[me][pidx[j]] = save;
 		if (rc < 0)
 			goto out;
 		residual(x, pred, y);
 		/* column: d(prediction)/dp = −d(residual)/dp */
 		for (size_t i = 0; i < m; i++) {
 			col[i] = (rd[i] - y[i]) / h;
-			norm += col[i] * col[i];
+			norm += col[i] * col[i] * h * h;
 		}
-		if (norm > 1e-20 * (ssq(shape, m) + 1e-30) && norm > 0)
+		/* a parameter the prediction does not feel (a drift rate of a channel that is not
+		 * a strain gauge, a freezing point when nothing freezes) is not fitted */
+		if (norm > 1e-9 * (ssr0 + 1e-30))
 			cd->pidx[kept++] = pidx[j];
 	}
 	cd->q = kept;
-	memcpy(cd->p, tr.p[0], sizeof(double) * (size_t)o->nparam);
+	memcpy(cd->p, tr.p[me], sizeof(double) * (size_t)o->nparam);
 	/* from the defaults, the step δ that best removes what remains: rd ≈ J δ */
-	ssr1 = kept ? tc_diag_lsq(rd, m, J, kept, beta) : ssq(rd, m);
-	if (!isfinite(ssr1))
-		ssr1 = ssq(rd, m);
-	for (int j = 0; j < kept; j++) {
-		const struct tc_effect_param *pp = &o->param[cd->pidx[j]];
-		double v = cd->p[cd->pidx[j]] + beta[j];
-		cd->p[cd->pidx[j]] = v < pp->lo ? pp->lo : v > pp->hi ? pp->hi : v;
+	ssr1 = kept ? tc_diag_lsq(rd, m, J, kept, beta) : NAN;
+	if (isfinite(ssr1)) {
+		double ssr_est;
+
+		for (int j = 0; j < kept; j++) {
+			const struct tc_effect_param *pp = &o->param[cd->pidx[j]];
+			double v = cd->p[cd->pidx[j]] + beta[j];
+			tr.p[me][cd->pidx[j]] = v < pp->lo ? pp->lo : v > pp->hi ? pp->hi : v;
+		}
+		rc = predict_trial(x, &tr, pred);
+		if (rc < 0)
+			goto out;
+		residual(x, pred, y);
+		ssr_est = ssq(y, m);
+		if (ssr_est < ssr_def)
+			memcpy(cd->p, tr.p[me], sizeof(double) * (size_t)o->nparam);
+		ssr1 = fmin(ssr_est, ssr_def);
+	} else {
+		ssr1 = ssr_def;
 	}
 	/* and the effect off is always possible */
 	if (ssr1 > ssr0)
@@ -896,7 +917,7 @@ static int candidates(struct ctx *x, struct tc_diagnosis *d)
 			rc = -ENOMEM;
 			break;
 		}
-		rc = screen(x, cd, o, r0, shape[n], sigma2);
+		rc = screen(x, &(struct trial){0}, cd, o, r0, shape[n], sigma2);
 		if (rc < 0)
 			break;
 		logf_(x, "screened %-20s explains %5.1f %%", o->name, 100 * cd->explained);
@@ -933,7 +954,7 @@ static int candidates(struct ctx *x, struct tc_diagnosis *d)
 			struct tc_diag_candidate *cd = &d->cand[order[k]];
 			double ssr1, neff = NAN;
 
-			if (cd->explained <= 0.001 || cd->q == 0)
+			if (cd->explained < REFIT_MIN || cd->q == 0)
 				continue;
 			ssr1 = refit(x, &cd, 1, 10);
 			if (isfinite(ssr1)) {
@@ -965,80 +986,260 @@ static int acceptable(const struct tc_diag_candidate *c)
 	       !c->at_bound;
 }
 
-/* The missing effects: the best acceptable candidate, then others while a joint fit pays. */
+/* The columns d(prediction)/dp of the accepted effects' fitted parameters at their fit (m × k
+ * into J, k returned): the freedom they keep when another effect is screened on top of them. */
+static int accepted_columns(struct ctx *x, const struct tc_diagnosis *d, const struct trial *cur,
+			    const double *r_cur, double *J, int *eff_of, int *par_of)
+{
+	size_t m = nres(x);
+	double *pred = malloc((size_t)x->nch * x->n * sizeof(double)), *y = malloc(m * sizeof(double));
+	struct trial tr = *cur;
+	int k = 0, rc = 0;
+
+	if (!pred || !y) {
+		rc = -ENOMEM;
+		goto out;
+	}
+	for (int e = 0; e < d->nmissing; e++) {
+		const struct tc_diag_candidate *c = &d->cand[d->missing[e]];
+		const struct tc_effect_ops *o = tr.ops[e];
+
+		for (int j = 0; j < c->q && k < TC_DIAG_MAX_Q; j++) {
+			const struct tc_effect_param *pp = &o->param[c->pidx[j]];
+			double h = FD_STEP * (pp->hi - pp->lo), save = tr.p[e][c->pidx[j]];
+
+			if (save + h > pp->hi)
+				h = -h;
+			tr.p[e][c->pidx[j]] = save + h;
+			rc = predict_trial(x, &tr, pred);
+			tr.p[e][c->pidx[j]] = save;
+			if (rc < 0)
+				goto out;
+			residual(x, pred, y);
+			for (size_t i = 0; i < m; i++)
+				J[(size_t)k * m + i] = (r_cur[i] - y[i]) / h;
+			eff_of[k] = e;
+			par_of[k] = c->pidx[j];
+			k++;
+		}
+	}
+	rc = k;
+out:
+	free(pred);
+	free(y);
+	return rc;
+}
+
+/* Screens candidate o on top of the accepted effects cur, with their parameters free to move
+ * with it (a joint linearised step on [J_accepted, J_candidate], then evaluated for real): what
+ * it explains of r_cur that re-adjusting the accepted ones alone cannot. cd gets the candidate's
+ * parameters at the step; acc gets the accepted effects' moved parameters. */
+static int screen_on_top(struct ctx *x, const struct trial *cur, const double *Ja, int ka,
+			 const int *eff_of, const int *par_of, const double *r_cur,
+			 struct tc_diag_candidate *cd, const struct tc_effect_ops *o, struct trial *acc)
+{
+	size_t m = nres(x);
+	struct trial tr = *cur;
+	int me = tr.n++, q, pidx[TC_DIAG_MAX_Q], kc = 0, rc = 0, ktot;
+	double *J = malloc(m * (size_t)(ka + TC_DIAG_MAX_Q) * sizeof(double));
+	double *pred = malloc((size_t)x->nch * x->n * sizeof(double)), *rd = malloc(m * sizeof(double));
+	double *y = malloc(m * sizeof(double)), beta[2 * TC_DIAG_MAX_Q];
+	double ssr_cur = ssq(r_cur, m), ssr_acc, ssr_est, ssr_lsq;
+
+	tr.ops[me] = o;
+	*acc = *cur;
+	cd->explained = 0;
+	if (!J || !pred || !rd || !y) {
+		rc = -ENOMEM;
+		goto out;
+	}
+	for (int k = 0; k < o->nparam; k++)
+		tr.p[me][k] = o->param[k].def;
+	if ((rc = predict_trial(x, &tr, pred)) < 0)
+		goto out;
+	residual(x, pred, rd);
+	memcpy(J, Ja, m * (size_t)ka * sizeof(double));
+	q = fit_params(o, pidx);
+	for (int j = 0; j < q && ka + kc < 2 * TC_DIAG_MAX_Q - 1; j++) {
+		const struct tc_effect_param *pp = &o->param[pidx[j]];
+		double h = FD_STEP * (pp->hi - pp->lo), save = tr.p[me][pidx[j]], norm = 0;
+		double *col = J + (size_t)(ka + kc) * m;
+
+		if (save + h > pp->hi)
+			h = -h;
+		tr.p[me][pidx[j]] = save + h;
+		rc = predict_trial(x, &tr, pred);
+		tr.p[me][pidx[j]] = save;
+		if (rc < 0)
+			goto out;
+		residual(x, pred, y);
+		for (size_t i = 0; i < m; i++) {
+			col[i] = (rd[i] - y[i]) / h;
+			norm += col[i] * col[i] * h * h;
+		}
+		if (norm > 1e-9 * (ssr_cur + 1e-30))
+			cd->pidx[kc++] = pidx[j];
+	}
+	cd->q = kc;
+	memcpy(cd->p, tr.p[me], sizeof(double) * (size_t)o->nparam);
+	if (kc == 0)
+		goto out;
+	/* what the accepted alone can still take off (the baseline of the comparison) */
+	ssr_acc = ka ? tc_diag_lsq(r_cur, m, Ja, ka, beta) : ssr_cur;
+	if (!isfinite(ssr_acc) || ssr_acc > ssr_cur)
+		ssr_acc = ssr_cur;
+	/* the joint step from (accepted at their fit, candidate at its defaults): rd ≈ J δ */
+	ktot = ka + kc;
+	ssr_lsq = tc_diag_lsq(rd, m, J, ktot, beta);
+	if (!isfinite(ssr_lsq))
+		goto out;
+	for (int j = 0; j < ka; j++) {
+		const struct tc_effect_param *pp = &tr.ops[eff_of[j]]->param[par_of[j]];
+		double v = tr.p[eff_of[j]][par_of[j]] + beta[j];
+		tr.p[eff_of[j]][par_of[j]] = v < pp->lo ? pp->lo : v > pp->hi ? pp->hi : v;
+	}
+	for (int j = 0; j < kc; j++) {
+		const struct tc_effect_param *pp = &o->param[cd->pidx[j]];
+		double v = tr.p[me][cd->pidx[j]] + beta[ka + j];
+		tr.p[me][cd->pidx[j]] = v < pp->lo ? pp->lo : v > pp->hi ? pp->hi : v;
+	}
+	if ((rc = predict_trial(x, &tr, pred)) < 0)
+		goto out;
+	residual(x, pred, y);
+	ssr_est = ssq(y, m);
+	if (ssr_est < ssr_acc) {
+		cd->explained = 1 - ssr_est / ssr_acc;
+		memcpy(cd->p, tr.p[me], sizeof(double) * (size_t)o->nparam);
+		for (int e = 0; e < cur->n; e++)
+			memcpy(acc->p[e], tr.p[e], sizeof(tr.p[e]));
+	}
+out:
+	free(J);
+	free(pred);
+	free(rd);
+	free(y);
+	return rc;
+}
+
+/* The trial of the accepted effects, at their fitted parameters. */
+static void accepted_trial(const struct tc_diagnosis *d, struct trial *tr)
+{
+	memset(tr, 0, sizeof(*tr));
+	for (int k = 0; k < d->nmissing; k++) {
+		const struct tc_diag_candidate *c = &d->cand[d->missing[k]];
+
+		tr->ops[tr->n] = tc_effect_find(c->effect);
+		memcpy(tr->p[tr->n], c->p, sizeof(tr->p[0]));
+		tr->n++;
+	}
+}
+
+/*
+ * The missing effects, by forward selection: the best acceptable candidate; then every other
+ * candidate is screened again on top of those accepted (what it explains of what they leave),
+ * and the best of them is refitted jointly with them and accepted on the same terms (ΔBIC
+ * against the accepted set's fit, a real part of what remains, inside its bounds); until one
+ * does not pay or three are found.
+ */
 static int choose_missing(struct ctx *x, struct tc_diagnosis *d)
 {
 	size_t m = nres(x);
-	double *r = malloc(m * sizeof(double)), ssr_cur;
-	struct tc_diag_candidate joint[TC_DIAG_MAX_MISSING], *jp[TC_DIAG_MAX_MISSING];
-	int nj = 0;
+	double *r = malloc(m * sizeof(double)), *shape = malloc(m * sizeof(double));
+	double *pred = malloc((size_t)x->nch * x->n * sizeof(double)), ssr_cur, dummy;
+	double *Ja = malloc(m * TC_DIAG_MAX_Q * sizeof(double));
+	struct trial cur;
+	int rc = 0;
 
-	if (!r)
-		return -ENOMEM;
 	d->nmissing = 0;
 	d->rmse_ue_missing = d->rmse_ue;
-	for (int i = 0; i < d->ncand && !acceptable(&d->cand[i]); i++)
-		;
-	if (d->ncand == 0 || !acceptable(&d->cand[0])) {
-		free(r);
-		return 0;
+	if (!r || !shape || !pred || !Ja) {
+		rc = -ENOMEM;
+		goto out;
 	}
-	residual(x, x->base, r);
-	joint[0] = d->cand[0];
-	jp[0] = &joint[0];
-	nj = 1;
+	if (d->ncand == 0 || !acceptable(&d->cand[0]))
+		goto out;
 	d->missing[d->nmissing++] = 0;
 	d->cand[0].accepted = 1;
-	ssr_cur = ssq(r, m) * (1 - d->cand[0].explained);
-	for (int i = 1; i < d->ncand && nj < TC_DIAG_MAX_MISSING; i++) {
-		struct tc_diag_candidate *c = &d->cand[i];
-		struct tc_diag_candidate save[TC_DIAG_MAX_MISSING];
-		double ssr2, dbic;
-		int q = c->q;
+	accepted_trial(d, &cur);
+	if ((rc = predict_trial(x, &cur, pred)) < 0)
+		goto out;
+	residual(x, pred, r);
+	ssr_cur = ssq(r, m);
+	while (d->nmissing < TC_DIAG_MAX_MISSING) {
+		struct tc_diag_candidate best = {0}, joint[TC_DIAG_MAX_MISSING];
+		struct tc_diag_candidate *jp[TC_DIAG_MAX_MISSING];
+		int bi = -1, nj = d->nmissing, ka, eff_of[TC_DIAG_MAX_Q], par_of[TC_DIAG_MAX_Q];
+		double ssr2, dbic, rm, neff, expl;
+		struct trial tr, best_acc = cur;
 
-		if (!c->refitted || c->delta_bic >= ACCEPT_BIC || c->q == 0)
-			continue;
-		memcpy(save, joint, sizeof(joint));
-		joint[nj] = *c;
-		jp[nj] = &joint[nj];
-		ssr2 = refit(x, jp, nj + 1, 10);
-		dbic = NAN;
-		if (isfinite(ssr2)) {
-			struct trial tr = {.n = nj + 1};
-			double rm, neff;
+		ka = accepted_columns(x, d, &cur, r, Ja, eff_of, par_of);
+		if (ka < 0) {
+			rc = ka;
+			goto out;
+		}
+		for (int i = 0; i < d->ncand; i++) {
+			struct tc_diag_candidate t = {0};
+			struct trial acc;
+			const struct tc_effect_ops *o = tc_effect_find(d->cand[i].effect);
 
-			for (int k = 0; k <= nj; k++) {
-				tr.ops[k] = tc_effect_find(joint[k].effect);
-				memcpy(tr.p[k], joint[k].p, sizeof(tr.p[k]));
+			if (d->cand[i].accepted || d->cand[i].explained < REFIT_MIN || !o)
+				continue;
+			tc_strlcpy(t.effect, o->name, sizeof(t.effect));
+			rc = screen_on_top(x, &cur, Ja, ka, eff_of, par_of, r, &t, o, &acc);
+			if (rc < 0)
+				goto out;
+			logf_(x, "on top of the accepted, %-20s explains %5.1f %% of what remains",
+			      o->name, 100 * t.explained);
+			if (t.q > 0 && (bi < 0 || t.explained > best.explained)) {
+				best = t;
+				best_acc = acc;
+				bi = i;
 			}
-			dbic = evidence(x, &tr, ssr_cur, ssr2, q, &rm, &neff);
 		}
-		logf_(x, "with %s added: ΔBIC %.1f", c->effect, dbic);
-		if (isfinite(dbic) && dbic < ACCEPT_BIC && !at_bound(&joint[nj])) {
-			c->accepted = 1;
-			d->missing[d->nmissing++] = i;
-			ssr_cur = ssr2;
-			nj++;
-		} else {
-			memcpy(joint, save, sizeof(joint));
-		}
-	}
-	/* the parameters of the joint fit are what enabling them gives */
-	for (int k = 0; k < nj; k++)
-		memcpy(d->cand[d->missing[k]].p, joint[k].p, sizeof(joint[k].p));
-	{
-		struct trial tr = {.n = nj};
-		double *pred = malloc((size_t)x->nch * x->n * sizeof(double)), dummy;
+		if (bi < 0 || best.explained < ACCEPT_EXPLAINED)
+			break;
 		for (int k = 0; k < nj; k++) {
+			joint[k] = d->cand[d->missing[k]];
+			memcpy(joint[k].p, best_acc.p[k], sizeof(joint[k].p));
+			jp[k] = &joint[k];
+		}
+		joint[nj] = best;
+		jp[nj] = &joint[nj];
+		ssr2 = refit(x, jp, nj + 1, 8);
+		if (!isfinite(ssr2))
+			break;
+		memset(&tr, 0, sizeof(tr));
+		for (int k = 0; k <= nj; k++) {
 			tr.ops[k] = tc_effect_find(joint[k].effect);
 			memcpy(tr.p[k], joint[k].p, sizeof(tr.p[k]));
+			tr.n++;
 		}
-		if (pred && predict_trial(x, &tr, pred) >= 0)
-			rmse_of(x, pred, &d->rmse_ue_missing, &dummy);
-		free(pred);
+		expl = ssr_cur > 0 ? 1 - ssr2 / ssr_cur : 0;
+		dbic = evidence(x, &tr, ssr_cur, ssr2, best.q, &rm, &neff);
+		logf_(x, "with %s added: explains %.1f %% of what remained, ΔBIC %.1f", best.effect,
+		      100 * expl, dbic);
+		if (!(dbic < ACCEPT_BIC) || expl < ACCEPT_EXPLAINED || at_bound(&joint[nj]))
+			break;
+		for (int k = 0; k < nj; k++)
+			memcpy(d->cand[d->missing[k]].p, joint[k].p, sizeof(joint[k].p));
+		memcpy(d->cand[bi].p, joint[nj].p, sizeof(joint[nj].p));
+		d->cand[bi].accepted = 1;
+		d->missing[d->nmissing++] = bi;
+		accepted_trial(d, &cur);
+		if ((rc = predict_trial(x, &cur, pred)) < 0)
+			goto out;
+		residual(x, pred, r);
+		ssr_cur = ssq(r, m);
 	}
+	accepted_trial(d, &cur);
+	if (cur.n && predict_trial(x, &cur, pred) >= 0)
+		rmse_of(x, pred, &d->rmse_ue_missing, &dummy);
+out:
 	free(r);
-	return 0;
+	free(shape);
+	free(pred);
+	free(Ja);
+	return rc;
 }
 
 /* ---- the whole ----------------------------------------------------------------------------- */

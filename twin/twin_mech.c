@@ -18,6 +18,7 @@ struct tw_mech {
 	double *zstate;		/* stress_update state: nstate per zone per effect */
 	int zstate_n;
 	double *il_smax;	/* continuum interlayer: each bond's largest slip (m), committed */
+	double *il_buf;		/* and the fixed point's work (2 × neq) */
 	double t_last;
 };
 
@@ -140,18 +141,22 @@ static void stress_updates(struct tw_specimen *sp, double t, double dt)
 /* The interlayer hooks on the continuum composite's bonds (bond_softening): each spring's
  * stiffness scaled by the hooks for its slip, as a corrective load on the factorised system
  * (K keeps the intact stiffness; the load takes away (1 - scale)·k·δ), iterated to a fixed
- * point. Commits the largest slips when `commit`. Returns iterations or a negative error. */
+ * point with the Irons–Tuck (vector Aitken) relaxation, which a softened bond needs: the plain
+ * iteration contracts only by the stiffness the bond keeps. Commits the largest slips when
+ * `commit`. Returns iterations or a negative error. */
 static int interlayer_solve(struct tw_specimen *sp, int commit)
 {
 	struct tw_mech *me = sp->mech;
 	struct tw_fd *fd = &me->fd;
 	const struct tw_model *m = sp->model;
-	double Tif = tw_zone_T(sp, sp->L / 2, sp->W / 2, sp->Hg);
-	int it;
+	double Tif = tw_zone_T(sp, sp->L / 2, sp->W / 2, sp->Hg), omega = 1.0;
+	double *F = me->il_buf, *r_prev = me->il_buf + fd->neq;
+	int it, have_prev = 0;
 
 	for (it = 0; it < m->cfg.max_iter; it++) {
-		double change = 0, load = 0;
+		double change = 0, load = 0, dd = 0, dr = 0;
 
+		memset(F, 0, (size_t)fd->neq * sizeof(double));
 		for (int k = 0; k < fd->nspr; k++) {
 			const struct tw_spring *s = &fd->spr[k];
 			struct tc_bond_ctx b = {0};
@@ -171,20 +176,36 @@ static int interlayer_solve(struct tw_specimen *sp, int commit)
 				me->il_smax[k] = b.max_shear_m;
 			for (int c = 0; c < 3; c++) {
 				double kk = c == 2 ? s->kn * (1 - b.kn_scale) : s->ks * (1 - b.ks_scale);
-				double f = kk * d[c], old;
 
-				if (ea[c] >= 0) {
-					old = fd->ext[ea[c]];
-					change += fabs(f - old);
-					load += fabs(f);
-					fd->ext[ea[c]] = f;
-				}
+				if (ea[c] >= 0)
+					F[ea[c]] += kk * d[c];
 				if (eb[c] >= 0)
-					fd->ext[eb[c]] = -f;
+					F[eb[c]] -= kk * d[c];
 			}
+		}
+		/* r = F(x) − x; Irons–Tuck: ω ← ω (1 − (r − r_prev)·r / |r − r_prev|²) */
+		for (int n = 0; n < fd->neq; n++) {
+			double r = F[n] - fd->ext[n];
+
+			change += fabs(r);
+			load += fabs(F[n]);
+			if (have_prev) {
+				dd += (r - r_prev[n]) * r;
+				dr += (r - r_prev[n]) * (r - r_prev[n]);
+			}
+			F[n] = r;
 		}
 		if (commit || change <= m->cfg.tol * fmax(load, 1e-30))
 			break;
+		if (have_prev && dr > 0)
+			omega *= 1 - dd / dr;
+		if (!(omega > 0.05 && omega < 50))
+			omega = 1.0;
+		for (int n = 0; n < fd->neq; n++) {
+			fd->ext[n] += omega * F[n];
+			r_prev[n] = F[n];
+		}
+		have_prev = 1;
 		int rc = tw_fd_solve(fd, m->cfg.tol, m->cfg.max_iter);
 		if (rc < 0)
 			return rc;
@@ -264,10 +285,12 @@ int tw_mech_create(struct tw_specimen *sp)
 	if (!me->dem && me->fd.nspr) {
 		struct tc_bond_ctx probe = {0};
 
-		if (tw_interlayer_scale(m, &probe))
+		if (tw_interlayer_scale(m, &probe)) {
 			me->il_smax = calloc((size_t)me->fd.nspr, sizeof(double));
-		if (tw_interlayer_scale(m, &probe) && !me->il_smax)
-			return tc_err(-ENOMEM, "twin: out of memory");
+			me->il_buf = calloc((size_t)me->fd.neq * 2, sizeof(double));
+			if (!me->il_smax || !me->il_buf)
+				return tc_err(-ENOMEM, "twin: out of memory");
+		}
 	}
 	if (!sp->eps_last || !sp->eps_now || (nst && !me->zstate))
 		return tc_err(-ENOMEM, "twin: out of memory");
@@ -350,6 +373,7 @@ void tw_mech_destroy(struct tw_specimen *sp)
 		tw_fd_free(&me->fd);
 	free(me->zstate);
 	free(me->il_smax);
+	free(me->il_buf);
 	free(me);
 	sp->mech = NULL;
 	free(sp->eps_last);

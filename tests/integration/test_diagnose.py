@@ -1,0 +1,294 @@
+"""tcrig diagnose (issue 7): sessions simulated with an effect hidden in the truth model, that the
+twin diagnosing them does not have, must have it named, fitted and, once enabled, explained; with
+nothing hidden nothing is named; a broken gauge is a sensor fault, not physics; physics outside
+the library is located and described. A quick twin (linear gravel, 12.5 mm zones, 120 s heat steps)
+is both the truth and the twin, so that what differs is only the hidden effect; the program is the
+whole 9-hour test to -20 °C, sampled at 0.2 Hz."""
+import json
+import math
+import os
+import re
+import subprocess
+import unittest
+
+import h5py
+import numpy as np
+
+from tcrig_test import ROOT, TCRIG, TempDirTest, artifact, run
+
+# The hidden effects, at realistic sizes (EFFECTS.md section 1), and why those sizes:
+HIDDEN = {
+    # asphalt mixtures relax over minutes to hours at -10 °C; 40 % of the modulus relaxing,
+    # τ 2000 s there, a common Prony span
+    "relaxation": {"g": 0.4, "log10_tau_s": 3.3},
+    # a film coefficient of 16.7 W/(m²·K), inside the 10-30 of still chamber air
+    "film": {"resistance_m2K_kW": 60.0},
+    # a gauge lot whose self-temperature compensation misses asphalt by 2.5 µε/°C, within the
+    # ±1.8 µε/°C scatter of a matched lot plus the mismatch of α
+    "gauge_thermal": {"beta_ue_C": -2.5},
+    # zero drift of 1-3 µε/h, different on every gauge
+    "gauge_drift": {"rate_0": 2.0, "rate_1": -1.5, "rate_2": 3.0, "rate_3": 1.0, "rate_4": -2.0},
+    # the tack coat keeps 1 % of its shear stiffness after slipping 0.05 µm (a bond that lets go)
+    "bond_softening": {"log10_kept": -2.0, "onset_um": 0.05},
+    # limestone's coefficient (the study assumed the gravel does not contract)
+    "gravel_contraction": {"alpha": 6.8},
+    # a damp base: 3 % water by volume, a fifth of the ice's expansion not taken by the voids
+    "pore_freeze": {"water": 0.03, "expansion": 0.2, "Tf_C": -0.5},
+    # a taped sensor of 2 minutes
+    "sensor_lag": {"tau_s": 120.0},
+}
+
+
+def quick_twin(text):
+    """The quick twin: linear gravel, 12.5 mm zones, 120 s heat steps."""
+    for old, new in (('gravel_model = "dem";', 'gravel_model = "linear";'),
+                     ("  zone_mm = 5.0;", "  zone_mm = 12.5;"),
+                     ("thermal_dt_s = 30.0;", "thermal_dt_s = 120.0;")):
+        assert old in text, old
+        text = text.replace(old, new, 1)
+    return text
+
+
+def with_effects(text, enabled, params):
+    """A twin-style configuration with these effects enabled and these parameters."""
+    old = 'enabled = ["alpha_T"];'
+    assert old in text
+    blocks = " ".join("%s = { %s };" % (e, " ".join("%s = %r;" % kv for kv in p.items()))
+                      for e, p in params.items())
+    return text.replace(old, "enabled = [%s]; %s" % (", ".join('"%s"' % e for e in enabled),
+                                                      blocks), 1)
+
+
+def close(fit, truth, unit):
+    """Within 20 %: of the value itself, of 10^value for a log10 parameter."""
+    if unit.startswith("log10"):
+        return abs(10 ** fit - 10 ** truth) <= 0.2 * 10 ** truth
+    return abs(fit - truth) <= 0.2 * abs(truth)
+
+
+class DiagnoseCase(TempDirTest):
+    TRUTH = "twin"
+
+    def setUp(self):
+        super().setUp()
+        self.edit("rig.conf", "scan_rate_hz = 1.0;", "scan_rate_hz = 0.2;")
+        with open(os.path.join(self.cfgdir, "twin.conf"), encoding="utf-8") as f:
+            self.quick_text = quick_twin(f.read())
+        self.quick = self.write("quick.conf", self.quick_text)
+        self.units = self.effect_units()
+
+    def write(self, name, text):
+        p = self.path(name)
+        with open(p, "w", encoding="utf-8") as f:
+            f.write(text)
+        return p
+
+    def effect_units(self):
+        """{effect: {param: unit}} from tcrig twin --effects-list."""
+        p = run(["twin", "--effects-list"], check=0)
+        units, cur = {}, None
+        for line in p.stdout.splitlines():
+            m = re.match(r"^(\w+)\s{2,}", line)
+            if m:
+                cur = m.group(1)
+                units[cur] = {}
+                continue
+            m = re.match(r"^\s+(\w+)\s+default \S+\s+in \[[^]]*\]\s*(\S*)", line)
+            if m and cur:
+                units[cur][m.group(1)] = m.group(2)
+        return units
+
+    def session(self, name, hidden, twin_text=None, faults=None):
+        """A simulated 9-hour session whose truth has the hidden effects (dict of params)."""
+        truth = self.write(name + "-truth.conf",
+                           with_effects(twin_text or self.quick_text,
+                                        ["alpha_T"] + list(hidden), hidden))
+        out = self.path(name + ".h5")
+        run(["run", "--sim", "--speed", "max", "--truth", truth, "--no-twin", "--quiet",
+             "-o", out, "-c", self.rig], check=0, timeout=300)
+        return out
+
+    def diagnose(self, h5, *args, twin=None):
+        p = run(["diagnose", h5, "-c", twin or self.quick, "--json", "--quiet"] + list(args),
+                timeout=600)
+        self.assertEqual(p.returncode, 0, p.stderr)
+        return json.loads(p.stdout)
+
+    def assert_found_and_explained(self, effect, params, h5):
+        d = self.diagnose(h5)
+        names = [c["effect"] for c in d["candidates"]]
+        self.assertEqual(names[0], effect, "ranked %s" % names)
+        self.assertEqual(d["missing"][:1], [effect], d["missing"])
+        self.assertGreater(d["rmse_ue"] + d["channels"]["T-free"]["rmse"], 0)
+        d2 = self.diagnose(h5, "--effects", effect)
+        fitted = d2["twin"]["calibrated"][effect]
+        for k, v in params.items():
+            if k in ("Ea_kJ_mol", "Tref_C"):
+                continue  # not fitted: the binder's
+            self.assertTrue(close(fitted[k], v, self.units[effect][k]),
+                            "%s.%s fitted %g, truth %g" % (effect, k, fitted[k], v))
+        # the error falls to the noise: strains, and the temperatures where the effect is there
+        self.assertLessEqual(d2["rmse_ue"], 1.5 * d2["noise_ue"], d2["rmse_ue"])
+        for name, ch in d2["channels"].items():
+            if ch["unit"] == "°C":
+                self.assertLessEqual(ch["rmse"], 1.5 * ch["noise"], name)
+        self.assertEqual(d2["missing"], [])
+        self.assertEqual([h["effects"] for h in d2["history"]],
+                         [["alpha_T"], ["alpha_T", effect]])
+        self.assertLess(d2["history"][1]["rmse_ue"], d2["history"][0]["rmse_ue"] + 1e-9)
+        return d, d2
+
+
+class HiddenEffects(DiagnoseCase):
+    """For each effect, a session with it hidden: named first, fitted within 20 %, explained."""
+
+    def check(self, effect):
+        self.assert_found_and_explained(effect, HIDDEN[effect],
+                                        self.session(effect, {effect: HIDDEN[effect]}))
+
+    def test_relaxation(self):
+        self.check("relaxation")
+
+    def test_film(self):
+        self.check("film")
+
+    def test_gauge_thermal(self):
+        self.check("gauge_thermal")
+
+    def test_gauge_drift(self):
+        self.check("gauge_drift")
+
+    def test_bond_softening(self):
+        self.check("bond_softening")
+
+    def test_gravel_contraction(self):
+        self.check("gravel_contraction")
+
+    def test_pore_freeze(self):
+        self.check("pore_freeze")
+
+    def test_sensor_lag(self):
+        self.check("sensor_lag")
+
+
+class Cases(DiagnoseCase):
+    def test_two_hidden_effects_are_both_found(self):
+        hidden = {"relaxation": HIDDEN["relaxation"], "gauge_drift": HIDDEN["gauge_drift"]}
+        d = self.diagnose(self.session("two", hidden))
+        top3 = [c["effect"] for c in d["candidates"][:3]]
+        for e in hidden:
+            self.assertIn(e, top3)
+            self.assertIn(e, d["missing"])
+        self.assertLessEqual(d["rmse_ue_with_missing"], 1.5 * d["noise_ue"])
+
+    def test_nothing_hidden_names_nothing(self):
+        d = self.diagnose(self.session("none", {}))
+        self.assertEqual(d["missing"], [])
+        self.assertEqual(d["sensor_faults"], [])
+        self.assertLessEqual(d["rmse_ue"], 1.2 * d["noise_ue"])
+        for c in d["candidates"]:
+            self.assertLess(c["explained"], 0.1, c)
+
+    def test_broken_gauge_is_a_sensor_fault_not_physics(self):
+        self.edit("rig.conf", "    truth = ", '    faults = ( { channel = "composite-1/5"; '
+                  'kind = "flat"; start_s = 15000.0; duration_s = 20000.0; } );\n    truth = ')
+        d = self.diagnose(self.session("broken", {}))
+        faults = [f["channel"] for f in d["sensor_faults"]]
+        self.assertEqual(faults, ["composite-1/5"], d["sensor_faults"])
+        self.assertIn("stuck", d["sensor_faults"][0]["what"])
+        self.assertEqual(d["missing"], [])
+        self.assertTrue(d["channels"]["composite-1/5"]["fault"])
+
+    def test_physics_outside_the_library_is_located_and_described(self):
+        """Physical hardening (EFFECTS.md 1.3) is in no effect file: added to a session's
+        strains after the fact, -A ln(1 + t/τ) through the final hold at -20 °C."""
+        h5 = self.session("hard", {})
+        with h5py.File(h5, "r+") as f:
+            t = f["acq/time"][:]
+            v = f["acq/values"]
+            names = [c.decode() if isinstance(c, bytes) else c
+                     for c in f["acq/channels"]["name"]]
+            hold = 6 * 3600.0
+            dt = np.clip(t - hold, 0, None)
+            for c, n in enumerate(names):
+                if n in ("free-1/5", "free-3/5", "composite-1/5", "composite-3/5",
+                         "reference-1/2"):
+                    col = v[:, c]
+                    col -= 12.0 * np.log1p(dt / 1800.0)
+                    v[:, c] = col
+        d = self.diagnose(h5)
+        self.assertGreater(d["rmse_ue"], 2 * d["noise_ue"])
+        self.assertEqual(d["sensor_faults"], [])
+        worst = d["failures"][:4]
+        self.assertTrue(worst)
+        for w in worst:
+            self.assertEqual(w["phase"], "final_hold", w)
+            self.assertGreaterEqual(w["t_start_s"], hold - 900)
+            self.assertLess(w["T_C"][0], -18)
+        for ph in ("initial_hold", "ramp"):
+            self.assertLess(d["phases"][ph]["rmse_ue"], 2 * d["noise_ue"], ph)
+        self.assertEqual(d["signatures"]["shapes"][0]["shape"], "hold_growth",
+                         d["signatures"]["shapes"][:3])
+        # no effect of the library explains it down to the noise
+        self.assertGreater(d["rmse_ue_with_missing"], 1.5 * d["noise_ue"])
+
+    def test_the_sma13_session_without_alpha_T_points_to_alpha_T(self):
+        """Simulated to match RIG.md's SMA13 free rows (the shipped alpha_T), diagnosed by a
+        twin whose contraction coefficient is the constant one."""
+        h5 = self.session("sma13", {})
+        plain = self.write("plain.conf", self.quick_text.replace('enabled = ["alpha_T"];',
+                                                                 "enabled = [];", 1))
+        d = self.diagnose(h5, twin=plain)
+        self.assertEqual(d["twin"]["effects"], [])
+        self.assertEqual(d["candidates"][0]["effect"], "alpha_T")
+        self.assertEqual(d["missing"][:1], ["alpha_T"])
+        d2 = self.diagnose(h5, "--effects", "alpha_T", twin=plain)
+        self.assertLessEqual(d2["rmse_ue"], 1.5 * d2["noise_ue"])
+        self.assertLess(d2["rmse_ue"], 0.2 * d["rmse_ue"])
+
+
+class Command(DiagnoseCase):
+    def test_text_report_and_history(self):
+        h5 = self.session("relax", {"relaxation": HIDDEN["relaxation"]})
+        p = run(["diagnose", h5, "-c", self.quick, "--quiet"], check=0)
+        self.assertRegex(p.stdout, r"missing: relaxation")
+        self.assertRegex(p.stdout, r"enable it: tcrig diagnose \S+ --effects relaxation")
+        rep = artifact("diagnose-report.html")
+        p = run(["diagnose", h5, "-c", self.quick, "--quiet", "--effects", "relaxation",
+                 "--report", rep], check=0)
+        self.assertIn("missing: none", p.stdout)
+        with open(h5 + ".diagnosis.json", encoding="utf-8") as f:
+            hist = json.load(f)
+        self.assertEqual(hist["format"], "tcrig-diagnosis-history 1")
+        self.assertEqual(len(hist["runs"]), 2)
+        self.assertGreater(hist["runs"][0]["rmse_ue"], 3 * hist["runs"][1]["rmse_ue"])
+        with open(rep, encoding="utf-8") as f:
+            html = f.read()
+        for sec in ("sec-diag-where", "sec-diag-signature", "sec-diag-candidates",
+                    "sec-diag-history", "diag-res-strain", "diag-candidates"):
+            self.assertIn(sec, html)
+        self.assertNotIn("<script src=", html)
+
+    def test_bad_input_is_refused_with_its_name(self):
+        p = run(["diagnose", self.path("nothing.h5")])
+        self.assertEqual(p.returncode, 2)
+        self.assertIn("nothing.h5", p.stderr)
+        h5 = self.session("s", {})
+        p = run(["diagnose", h5, "-c", self.quick, "--effects", "no_such_effect"])
+        self.assertEqual(p.returncode, 2)
+        self.assertIn("no_such_effect", p.stderr)
+        self.assertIn("relaxation", p.stderr)  # names the known ones
+        p = run(["diagnose", h5, "--step", "zero"])
+        self.assertEqual(p.returncode, 2)
+        self.assertIn("--step zero", p.stderr)
+        # a history that is not one is kept aside, not overwritten
+        with open(h5 + ".diagnosis.json", "w", encoding="utf-8") as f:
+            f.write("{ not json")
+        p = run(["diagnose", h5, "-c", self.quick, "--quiet"], check=0)
+        self.assertIn(".diagnosis.json:1:", p.stderr)
+        with open(h5 + ".diagnosis.json.bad", encoding="utf-8") as f:
+            self.assertEqual(f.read(), "{ not json")
+
+
+if __name__ == "__main__":
+    unittest.main()
