@@ -928,11 +928,14 @@ static int candidates(struct ctx *x, struct tc_diagnosis *d)
 	for (int a = 0; a < n && rc >= 0; a++) {
 		size_t len = 0;
 		for (int b = 0; b < n; b++) {
+			char other[sizeof(d->cand[b].effect)];
+
 			if (a == b || fabs(cosine(shape[a], shape[b], m)) < CONFOUND_COS)
 				continue;
+			memcpy(other, d->cand[b].effect, sizeof(other));
 			len += (size_t)snprintf(d->cand[a].confounded_with + len,
 						sizeof(d->cand[a].confounded_with) - len, "%s%s",
-						len ? ", " : "", d->cand[b].effect);
+						len ? ", " : "", other);
 			if (len >= sizeof(d->cand[a].confounded_with))
 				break;
 		}

@@ -14,7 +14,7 @@ import unittest
 import h5py
 import numpy as np
 
-from tcrig_test import ROOT, TCRIG, TempDirTest, artifact, run
+from tcrig_test import ROOT, TCRIG, TCRIG_SAN, TempDirTest, artifact, run
 
 # The hidden effects, at realistic sizes (EFFECTS.md section 1), and why those sizes:
 HIDDEN = {
@@ -268,6 +268,17 @@ class Command(DiagnoseCase):
                     "sec-diag-history", "diag-res-strain", "diag-candidates"):
             self.assertIn(sec, html)
         self.assertNotIn("<script src=", html)
+
+    def test_a_diagnosis_is_clean_under_asan_and_ubsan(self):
+        """The whole diagnosis (calibration, screening, refits, forward selection, report) with
+        the sanitizers' build: no error, no leak."""
+        h5 = self.session("san", {"sensor_lag": HIDDEN["sensor_lag"]})
+        rep = self.path("san.html")
+        p = run(["diagnose", h5, "-c", self.quick, "--json", "--quiet", "--step", "60",
+                 "--report", rep], binary=TCRIG_SAN, timeout=900)
+        self.assertEqual(p.returncode, 0, p.stderr[-3000:])
+        self.assertNotIn("Sanitizer", p.stderr)
+        self.assertEqual(json.loads(p.stdout)["missing"], ["sensor_lag"])
 
     def test_bad_input_is_refused_with_its_name(self):
         p = run(["diagnose", self.path("nothing.h5")])
