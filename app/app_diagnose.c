@@ -19,6 +19,7 @@
 
 #define HISTORY_FORMAT "tcrig-diagnosis-history 1"
 #define PLOT_POINTS 1500
+#define UNEXPLAINED_X_NOISE 1.5 /* above this, the library does not explain the residual */
 
 static const char *const phase_names[TC_DIAG_N_PHASES] = {"initial_hold", "ramp", "final_hold"};
 
@@ -401,6 +402,14 @@ static json_t *calibrated_json(const struct tc_diagnosis *d)
 	return o;
 }
 
+/* What the library's effects cannot explain: with every effect concluded missing enabled, the
+ * strain error still well above the noise. */
+static int outside_library(const struct tc_diagnosis *d)
+{
+	return isfinite(d->rmse_ue_missing) && isfinite(d->noise_ue) &&
+	       d->rmse_ue_missing > UNEXPLAINED_X_NOISE * d->noise_ue;
+}
+
 static json_t *diagnosis_json(const struct diag_view *v)
 {
 	const struct tc_diagnosis *d = v->d;
@@ -426,6 +435,7 @@ static json_t *diagnosis_json(const struct diag_view *v)
 		json_array_append_new(miss, json_string(d->cand[d->missing[i]].effect));
 	json_object_set_new(o, "missing", miss);
 	json_object_set_new(o, "rmse_ue_with_missing", num(d->rmse_ue_missing));
+	json_object_set_new(o, "outside_library", json_boolean(outside_library(d)));
 	json_object_set_new(o, "sensor_faults", faults_json(d));
 	json_object_set_new(o, "history", json_incref(v->history));
 	json_object_set_new(o, "autocorrelation", num(d->rho));
@@ -510,7 +520,7 @@ static int history_write(const char *path, const char *session, json_t *runs)
 
 /* ---- text ------------------------------------------------------------------------------------ */
 
-static void print_text(FILE *out, const struct diag_view *v)
+static void print_text(FILE *out, const struct diag_view *v, const char *twin_flag)
 {
 	const struct tc_diagnosis *d = v->d;
 	size_t nh = json_array_size(v->history);
@@ -522,19 +532,21 @@ static void print_text(FILE *out, const struct diag_view *v)
 		d->noise_ue, d->rmse_C);
 	if (isfinite(v->R_meas))
 		fprintf(out, "  R measured %.3f, predicted %.3f\n", v->R_meas, v->R_pred);
-	fprintf(out, "\nwhere it fails (RMSE per channel and phase):\n  %-15s %9s", "channel", "all");
+	fprintf(out, "\nwhere it fails (RMSE per channel and phase):\n  %-15s    %9s", "channel",
+		"all");
 	for (int i = 0; i < TC_DIAG_N_PHASES; i++)
 		fprintf(out, " %12s", phase_names[i]);
 	fprintf(out, "  %s\n", "α meas / twin (10⁻⁶/°C)");
 	for (int k = 0; k < d->prob.nch; k++) {
 		const struct tc_diag_channel *ch = &d->prob.ch[k];
 
-		fprintf(out, "  %-15s %9.3f", ch->name, d->where.rmse[k]);
+		fprintf(out, "  %-15s %s %9.3f", ch->name, ch->is_strain ? "µε" : "°C",
+			d->where.rmse[k]);
 		for (int i = 0; i < TC_DIAG_N_PHASES; i++)
 			fprintf(out, " %12.3f", d->where.rmse_phase[k][i]);
 		if (ch->is_strain && isfinite(v->alpha_meas[k]))
 			fprintf(out, "  %.2f / %.2f", v->alpha_meas[k], v->alpha_pred[k]);
-		fprintf(out, "%s%s\n", ch->is_strain ? " µε" : " °C", ch->fault ? "  SENSOR FAULT" : "");
+		fprintf(out, "%s\n", ch->fault ? "  SENSOR FAULT" : "");
 	}
 	if (d->where.nfail) {
 		fprintf(out, "\nworst windows:\n");
@@ -582,7 +594,8 @@ static void print_text(FILE *out, const struct diag_view *v)
 		for (int i = 0; i < d->nmissing; i++)
 			fprintf(out, "%s %s", i ? "," : "", d->cand[d->missing[i]].effect);
 		fprintf(out, "  (with it the strain RMSE would be %.2f µε)\n", d->rmse_ue_missing);
-		fprintf(out, "  enable it: tcrig diagnose %s --effects ", d->session);
+		fprintf(out, "  enable it: tcrig diagnose %s%s%s --effects ", d->session,
+			twin_flag ? " -c " : "", twin_flag ? twin_flag : "");
 		if (d->ncal)
 			fprintf(out, "%s,", d->calibrated);
 		for (int i = 0; i < d->nmissing; i++)
@@ -591,6 +604,14 @@ static void print_text(FILE *out, const struct diag_view *v)
 	} else {
 		fprintf(out, "\nmissing: none (no effect pays for its parameters)\n");
 	}
+	if (outside_library(d))
+		fprintf(out,
+			"\noutside the library: with %s the strain RMSE is still %.2f µε, %.1f× the "
+			"noise:\n  what is missing is not (only) an effect of twin/effects/. Its "
+			"signature: %s.\n",
+			d->nmissing ? "the effects above" : "no effect", d->rmse_ue_missing,
+			d->rmse_ue_missing / d->noise_ue,
+			d->sig.nshapes ? d->sig.shape[0].text : "none fits");
 	fprintf(out, "\nerror history (%s):\n", v->history_path);
 	for (size_t i = 0; i < nh; i++) {
 		json_t *r = json_array_get(v->history, i), *ef = json_object_get(r, "effects");
@@ -768,6 +789,15 @@ static int sec_candidates(struct tc_report *rep, FILE *out, void *ctx)
 		      "residual to pay for its parameters (ΔBIC &lt; −6, ≥ 10 % explained).</p>\n",
 		      out);
 	}
+	if (outside_library(d)) {
+		fprintf(out, "<p id=\"diag-outside\"><b>Outside the library:</b> with %s the strain "
+			     "RMSE is still %.2f µε, %.1f× the noise; what is missing is not (only) an "
+			     "effect of twin/effects/. The residual's signature: ",
+			d->nmissing ? "the effects above" : "no effect", d->rmse_ue_missing,
+			d->rmse_ue_missing / d->noise_ue);
+		tc_report_escape(out, d->sig.nshapes ? d->sig.shape[0].text : "none fits");
+		fputs(".</p>\n", out);
+	}
 	fprintf(out, "<svg id=\"diag-candidates\" width=\"%d\" height=\"%d\" role=\"img\" "
 		     "aria-label=\"candidates ranked\">\n",
 		w, h);
@@ -878,6 +908,7 @@ int tc_cmd_diagnose(int argc, char **argv)
 	struct tc_diagnosis *d = NULL;
 	char twin_conf[TC_PATH_LEN + 16];
 	int rc = parse_args(argc, argv, &a);
+	const char *twin_flag = a.o.twin_config;
 
 	if (rc)
 		return rc > 0 ? 0 : (fprintf(stderr, "tcrig: %s\n", tc_err_msg()), 2);
@@ -908,7 +939,7 @@ int tc_cmd_diagnose(int argc, char **argv)
 		fputc('\n', stdout);
 		json_decref(o);
 	} else {
-		print_text(stdout, &v);
+		print_text(stdout, &v, twin_flag);
 	}
 	if (a.report) {
 		int r2 = write_report(a.session, a.report, &v);

@@ -424,6 +424,7 @@ double tw_gravel_strain(const struct tw_model *m, double T);
 /* The gravel's extra heat capacity (J/(m³·K)) at T from the gravel hooks (latent heat). */
 double tw_gravel_extra_cap(const struct tw_model *m, double T);
 int tw_has_gravel_heat(const struct tw_model *m);
+int tw_has_stress_update(const struct tw_model *m);
 /* The interlayer hooks: fills b's scales (from 1) for its state; 0 if no effect acts there. */
 int tw_interlayer_scale(const struct tw_model *m, struct tc_bond_ctx *b);
 

@@ -54,6 +54,14 @@ double tw_gravel_extra_cap(const struct tw_model *m, double T)
 	return v;
 }
 
+int tw_has_stress_update(const struct tw_model *m)
+{
+	for (int k = 0; k < m->neff; k++)
+		if ((m->eff[k]->hooks & TC_HOOK_STRESS_UPDATE) && m->eff[k]->stress_update)
+			return 1;
+	return 0;
+}
+
 int tw_has_gravel_heat(const struct tw_model *m)
 {
 	for (int k = 0; k < m->neff; k++)
@@ -236,7 +244,11 @@ static int specimen_advance(struct tw_specimen *sp, double t_from, double t_to, 
 		w1 = tc_wall_now();
 		sp->wall_thermal += w1 - w0;
 		ch = max_change_C(sp);
-		if (ch >= c->max_dT || (t - sp->t_mech[1] >= c->step_s - 1e-9 && ch >= 0.002)) {
+		/* mechanics when the temperatures have moved; and at least every step_s while an
+		 * effect's inelastic strain runs on in time (relaxation, creep in a hold) */
+		int due = t - sp->t_mech[1] >= c->step_s - 1e-9;
+
+		if (ch >= c->max_dT || (due && (ch >= 0.002 || tw_has_stress_update(sp->model)))) {
 			int rc = specimen_mech_step(sp, t);
 			sp->wall_mech += tc_wall_now() - w1;
 			if (rc < 0)

@@ -133,6 +133,10 @@ class DiagnoseCase(TempDirTest):
             if ch["unit"] == "°C":
                 self.assertLessEqual(ch["rmse"], 1.5 * ch["noise"], name)
         self.assertEqual(d2["missing"], [])
+        self.assertFalse(d2["outside_library"])
+        print("\n  %s: fitted %s (truth %s), RMSE %.3f µε = %.2f × noise" % (
+            effect, {k: round(v, 4) for k, v in fitted.items()}, params, d2["rmse_ue"],
+            d2["rmse_ue"] / d2["noise_ue"]), end="")
         self.assertEqual([h["effects"] for h in d2["history"]],
                          [["alpha_T"], ["alpha_T", effect]])
         self.assertLess(d2["history"][1]["rmse_ue"], d2["history"][0]["rmse_ue"] + 1e-9)
@@ -184,6 +188,7 @@ class Cases(DiagnoseCase):
     def test_nothing_hidden_names_nothing(self):
         d = self.diagnose(self.session("none", {}))
         self.assertEqual(d["missing"], [])
+        self.assertFalse(d["outside_library"])
         self.assertEqual(d["sensor_faults"], [])
         self.assertLessEqual(d["rmse_ue"], 1.2 * d["noise_ue"])
         for c in d["candidates"]:
@@ -229,8 +234,9 @@ class Cases(DiagnoseCase):
             self.assertLess(d["phases"][ph]["rmse_ue"], 2 * d["noise_ue"], ph)
         self.assertEqual(d["signatures"]["shapes"][0]["shape"], "hold_growth",
                          d["signatures"]["shapes"][:3])
-        # no effect of the library explains it down to the noise
+        # no effect of the library explains it down to the noise, and it says so
         self.assertGreater(d["rmse_ue_with_missing"], 1.5 * d["noise_ue"])
+        self.assertTrue(d["outside_library"])
 
     def test_the_sma13_session_without_alpha_T_points_to_alpha_T(self):
         """Simulated to match RIG.md's SMA13 free rows (the shipped alpha_T), diagnosed by a
@@ -252,7 +258,7 @@ class Command(DiagnoseCase):
         h5 = self.session("relax", {"relaxation": HIDDEN["relaxation"]})
         p = run(["diagnose", h5, "-c", self.quick, "--quiet"], check=0)
         self.assertRegex(p.stdout, r"missing: relaxation")
-        self.assertRegex(p.stdout, r"enable it: tcrig diagnose \S+ --effects relaxation")
+        self.assertRegex(p.stdout, r"enable it: tcrig diagnose \S+ -c \S+ --effects relaxation")
         rep = artifact("diagnose-report.html")
         p = run(["diagnose", h5, "-c", self.quick, "--quiet", "--effects", "relaxation",
                  "--report", rep], check=0)
