@@ -17,6 +17,8 @@ struct tw_mech {
 	double g0[TC_MAX_CH];	/* gauge readings at rest (t = 0) */
 	double *zstate;		/* stress_update state: nstate per zone per effect */
 	int zstate_n;
+	double *il_smax;	/* continuum interlayer: each bond's largest slip (m), committed */
+	double *il_buf;		/* and the fixed point's work (2 × neq) */
 	double t_last;
 };
 
@@ -136,6 +138,81 @@ static void stress_updates(struct tw_specimen *sp, double t, double dt)
 	}
 }
 
+/* The interlayer hooks on the continuum composite's bonds (bond_softening): each spring's
+ * stiffness scaled by the hooks for its slip, as a corrective load on the factorised system
+ * (K keeps the intact stiffness; the load takes away (1 - scale)·k·δ), iterated to a fixed
+ * point with the Irons–Tuck (vector Aitken) relaxation, which a softened bond needs: the plain
+ * iteration contracts only by the stiffness the bond keeps. Commits the largest slips when
+ * `commit`. Returns iterations or a negative error. */
+static int interlayer_solve(struct tw_specimen *sp, int commit)
+{
+	struct tw_mech *me = sp->mech;
+	struct tw_fd *fd = &me->fd;
+	const struct tw_model *m = sp->model;
+	double Tif = tw_zone_T(sp, sp->L / 2, sp->W / 2, sp->Hg), omega = 1.0;
+	double *F = me->il_buf, *r_prev = me->il_buf + fd->neq;
+	int it, have_prev = 0;
+
+	for (it = 0; it < m->cfg.max_iter; it++) {
+		double change = 0, load = 0, dd = 0, dr = 0;
+
+		memset(F, 0, (size_t)fd->neq * sizeof(double));
+		for (int k = 0; k < fd->nspr; k++) {
+			const struct tw_spring *s = &fd->spr[k];
+			struct tc_bond_ctx b = {0};
+			double d[3];
+			int ea[3], eb[3];
+
+			for (int c = 0; c < 3; c++) {
+				ea[c] = fd->eq[3 * s->a + c];
+				eb[c] = fd->eq[3 * s->b + c];
+				d[c] = (ea[c] < 0 ? 0 : fd->u[ea[c]]) - (eb[c] < 0 ? 0 : fd->u[eb[c]]);
+			}
+			b.shear_disp_m = hypot(d[0], d[1]);
+			b.max_shear_m = fmax(me->il_smax[k], b.shear_disp_m);
+			b.T_C = Tif;
+			tw_interlayer_scale(m, &b);
+			if (commit)
+				me->il_smax[k] = b.max_shear_m;
+			for (int c = 0; c < 3; c++) {
+				double kk = c == 2 ? s->kn * (1 - b.kn_scale) : s->ks * (1 - b.ks_scale);
+
+				if (ea[c] >= 0)
+					F[ea[c]] += kk * d[c];
+				if (eb[c] >= 0)
+					F[eb[c]] -= kk * d[c];
+			}
+		}
+		/* r = F(x) − x; Irons–Tuck: ω ← ω (1 − (r − r_prev)·r / |r − r_prev|²) */
+		for (int n = 0; n < fd->neq; n++) {
+			double r = F[n] - fd->ext[n];
+
+			change += fabs(r);
+			load += fabs(F[n]);
+			if (have_prev) {
+				dd += (r - r_prev[n]) * r;
+				dr += (r - r_prev[n]) * (r - r_prev[n]);
+			}
+			F[n] = r;
+		}
+		if (commit || change <= m->cfg.tol * fmax(load, 1e-30))
+			break;
+		if (have_prev && dr > 0)
+			omega *= 1 - dd / dr;
+		if (!(omega > 0.05 && omega < 50))
+			omega = 1.0;
+		for (int n = 0; n < fd->neq; n++) {
+			fd->ext[n] += omega * F[n];
+			r_prev[n] = F[n];
+		}
+		have_prev = 1;
+		int rc = tw_fd_solve(fd, m->cfg.tol, m->cfg.max_iter);
+		if (rc < 0)
+			return rc;
+	}
+	return it;
+}
+
 int tw_mech_create(struct tw_specimen *sp)
 {
 	struct tw_model *m = sp->model;
@@ -205,6 +282,16 @@ int tw_mech_create(struct tw_specimen *sp)
 	sp->eps_now = calloc((size_t)sp->nzone, sizeof(double));
 	if (nst)
 		me->zstate = calloc((size_t)sp->nzone * nst, sizeof(double));
+	if (!me->dem && me->fd.nspr) {
+		struct tc_bond_ctx probe = {0};
+
+		if (tw_interlayer_scale(m, &probe)) {
+			me->il_smax = calloc((size_t)me->fd.nspr, sizeof(double));
+			me->il_buf = calloc((size_t)me->fd.neq * 2, sizeof(double));
+			if (!me->il_smax || !me->il_buf)
+				return tc_err(-ENOMEM, "twin: out of memory");
+		}
+	}
 	if (!sp->eps_last || !sp->eps_now || (nst && !me->zstate))
 		return tc_err(-ENOMEM, "twin: out of memory");
 	/* at rest: the model's reset (tc_twin_reset) solves it, after every build */
@@ -223,6 +310,8 @@ void tw_mech_reset(struct tw_specimen *sp)
 		tw_fd_reset(fd);
 	if (me->zstate)
 		memset(me->zstate, 0, (size_t)sp->nzone * me->zstate_n * sizeof(double));
+	if (me->il_smax)
+		memset(me->il_smax, 0, (size_t)me->fd.nspr * sizeof(double));
 	memset(sp->eps_last, 0, (size_t)sp->nzone * sizeof(double));
 	memset(sp->eps_now, 0, (size_t)sp->nzone * sizeof(double));
 	memset(me->g0, 0, sizeof(me->g0));
@@ -249,13 +338,20 @@ int tw_mech_solve(struct tw_specimen *sp, double t, double dt)
 	struct tw_mech *me = sp->mech;
 	int rc;
 
-	zone_eigenstrains(sp);
+	/* the inelastic strains over the step from the stresses of the last solve, which are
+	 * those of its eigenstrains: then the new temperatures' */
 	if (me->zstate_n || sp->model->neff)
 		stress_updates(sp, t, dt);
+	zone_eigenstrains(sp);
 	if (me->dem)
 		rc = tw_demc_solve(me->dem, t, dt);
 	else
 		rc = tw_fd_solve(&me->fd, sp->model->cfg.tol, sp->model->cfg.max_iter);
+	if (rc >= 0 && me->il_smax) {
+		int n = interlayer_solve(sp, 0);
+
+		rc = n < 0 ? n : interlayer_solve(sp, 1);
+	}
 	if (rc < 0)
 		return rc;
 	sp->iterations += rc;
@@ -276,6 +372,8 @@ void tw_mech_destroy(struct tw_specimen *sp)
 	else
 		tw_fd_free(&me->fd);
 	free(me->zstate);
+	free(me->il_smax);
+	free(me->il_buf);
 	free(me);
 	sp->mech = NULL;
 	free(sp->eps_last);

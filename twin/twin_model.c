@@ -41,6 +41,56 @@ double tw_gravel_strain(const struct tw_model *m, double T)
 	return v;
 }
 
+double tw_gravel_extra_cap(const struct tw_model *m, double T)
+{
+	double v = 0;
+
+	for (int k = 0; k < m->neff; k++) {
+		const struct tc_effect_ops *o = m->eff[k];
+
+		if ((o->hooks & TC_HOOK_GRAVEL) && o->gravel_heat)
+			v += o->gravel_heat(m->cfg.p[tc_effect_index(o->name)], T);
+	}
+	return v;
+}
+
+int tw_has_stress_update(const struct tw_model *m)
+{
+	for (int k = 0; k < m->neff; k++)
+		if ((m->eff[k]->hooks & TC_HOOK_STRESS_UPDATE) && m->eff[k]->stress_update)
+			return 1;
+	return 0;
+}
+
+int tw_has_gravel_heat(const struct tw_model *m)
+{
+	for (int k = 0; k < m->neff; k++)
+		if ((m->eff[k]->hooks & TC_HOOK_GRAVEL) && m->eff[k]->gravel_heat)
+			return 1;
+	return 0;
+}
+
+int tw_interlayer_scale(const struct tw_model *m, struct tc_bond_ctx *b)
+{
+	int any = 0;
+
+	b->kn_scale = b->ks_scale = b->strength_scale = 1.0;
+	for (int k = 0; k < m->neff; k++) {
+		const struct tc_effect_ops *o = m->eff[k];
+
+		if ((o->hooks & TC_HOOK_INTERLAYER) && o->interlayer) {
+			o->interlayer(m->cfg.p[tc_effect_index(o->name)], b);
+			any = 1;
+		}
+	}
+	return any;
+}
+
+static double gravel_extra_cap_cb(void *arg, double T)
+{
+	return tw_gravel_extra_cap(arg, T);
+}
+
 static void collect_effects(struct tw_model *m)
 {
 	m->neff = 0;
@@ -168,7 +218,9 @@ static double max_change_C(struct tw_specimen *sp);
  * field moves at all grows and shrinks with the change, from step_s up to STEP_MAX_X times it.
  * The Mohr–Coulomb gravel keeps the configured steps: its plastic strain is integrated along
  * the path, and its initial-strain iteration stops at a ratio whose residual error (about 0.1 %
- * of α) coarser steps would carry further (README: speed).
+ * of α) coarser steps would carry further (README: speed). So does every specimen while an
+ * effect's inelastic strain runs on in time (stress_update), which the carried values cannot
+ * see.
  */
 #define STEP_MAX_X 8.0
 #define STEP_KINK_C_S (1.0 / 3600)
@@ -178,7 +230,8 @@ static void adapt_step(struct tw_specimen *sp, double change, double interval, d
 	const struct tw_cfg *c = &sp->model->cfg;
 	double grow = err > 0 ? 0.9 * sqrt(c->step_tol / err) : 2.0, next;
 
-	if (c->step_tol <= 0 || (sp->kind == TW_COMPOSITE && c->gravel == TC_GRAVEL_MC))
+	if (c->step_tol <= 0 || (sp->kind == TW_COMPOSITE && c->gravel == TC_GRAVEL_MC) ||
+	    tw_has_stress_update(sp->model))
 		return;
 	if (grow > 2)
 		grow = 2;
@@ -263,7 +316,11 @@ static int specimen_advance(struct tw_specimen *sp, double t_from, double t_to, 
 
 		double w0 = tc_wall_now(), w1;
 
-		tw_thermal_step(&sp->th, air);
+		if (tw_has_gravel_heat(sp->model))
+			tw_thermal_step_latent(&sp->th, air, gravel_extra_cap_cb,
+					       (void *)sp->model);
+		else
+			tw_thermal_step(&sp->th, air);
 		t += dt;
 		specimen_sample(sp);
 		w1 = tc_wall_now();
@@ -279,7 +336,11 @@ static int specimen_advance(struct tw_specimen *sp, double t_from, double t_to, 
 				sp->dt_next = c->step_s;
 			}
 		}
-		if (ch >= sp->dT_next || (t - sp->t_mech[1] >= sp->dt_next - 1e-9 && ch >= 0.002)) {
+		/* mechanics when the temperatures have moved; and at least every step_s while an
+		 * effect's inelastic strain runs on in time (relaxation, creep in a hold) */
+		int due = t - sp->t_mech[1] >= sp->dt_next - 1e-9;
+
+		if (ch >= sp->dT_next || (due && (ch >= 0.002 || tw_has_stress_update(sp->model)))) {
 			int rc = specimen_mech_step(sp, t);
 			sp->wall_mech += tc_wall_now() - w1;
 			if (rc < 0)
@@ -628,7 +689,8 @@ int tc_twin_set_effect(struct tc_twin_model *tw, const char *name, int enabled, 
 					      ops->param[i].hi, ops->param[i].unit);
 	if (p)
 		memcpy(m->cfg.p[e], p, (size_t)ops->nparam * sizeof(double));
-	rebuild = (ops->hooks & TC_HOOK_STRESS_UPDATE) && m->cfg.enabled[e] != !!enabled;
+	rebuild = (ops->hooks & (TC_HOOK_STRESS_UPDATE | TC_HOOK_INTERLAYER)) &&
+		  m->cfg.enabled[e] != !!enabled;
 	m->cfg.enabled[e] = !!enabled;
 	collect_effects(m);
 	if (ops->hooks & TC_HOOK_BOUNDARY)
