@@ -83,6 +83,7 @@ struct tw_sparse {
 	int started;
 	int *iperm;
 	int simplicial; /* set before tw_sp_build: a factor that tw_sp_rank1 can modify */
+	int converted;	/* the factor was made supernodal and converted to simplicial LDLᵀ */
 };
 
 int tw_sp_init(struct tw_sparse *s);

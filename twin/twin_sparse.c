@@ -1,8 +1,9 @@
 /*
  * twin_sparse.c - sparse symmetric positive definite solves for the twin's quasi-static
  * mechanics, with CHOLMOD (SuiteSparse): a matrix is assembled once from triplets, analysed and
- * factored once, and then solved many times (one solve per equilibrium iteration); a change of
- * diagonal values (a support coming into or out of contact) refactors numerically only.
+ * factored once (supernodal), and then solved many times (one solve per equilibrium iteration);
+ * a change of a diagonal value (a support coming into or out of contact) is a rank-one update of
+ * the factor, kept simplicial for that.
  */
 #include "twin_internal.h"
 
@@ -100,8 +101,6 @@ int tw_sp_build(struct tw_sparse *s, int n, const int *r, const int *c, const do
 	s->n = n;
 	if (s->L)
 		cholmod_free_factor(&s->L, &s->cm);
-	if (s->simplicial)
-		s->cm.supernodal = CHOLMOD_SIMPLICIAL;
 	s->L = cholmod_analyze(s->A, &s->cm);
 	if (!s->L)
 		return tc_err(-ENOMEM, "twin: cannot analyse a %d-equation system", n);
@@ -126,10 +125,26 @@ double *tw_sp_diag(struct tw_sparse *s, int j)
 
 int tw_sp_factor(struct tw_sparse *s)
 {
+	if (s->converted) {
+		/* a simplicial factor from a previous factorisation: back to the supernodal
+		 * analysis, whose factorisation is the fast one */
+		cholmod_free_factor(&s->L, &s->cm);
+		s->L = cholmod_analyze(s->A, &s->cm);
+		s->converted = 0;
+		if (!s->L)
+			return tc_err(-ENOMEM, "twin: cannot analyse a %d-equation system", s->n);
+	}
 	if (!cholmod_factorize(s->A, s->L, &s->cm) || s->cm.status != CHOLMOD_OK)
 		return tc_err(-EDOM, "twin: the stiffness matrix is not positive definite (a part "
 				     "of the model is not held: status %d)",
 			      s->cm.status);
+	/* a factor that tw_sp_rank1 modifies: simplicial LDLᵀ, converted from the supernodal
+	 * factorisation (six times faster than a simplicial one here; its solves are the faster) */
+	if (s->simplicial) {
+		if (!cholmod_change_factor(CHOLMOD_REAL, 0, 0, 1, 1, s->L, &s->cm))
+			return tc_err(-ENOMEM, "twin: out of memory converting a factor");
+		s->converted = 1;
+	}
 	return 0;
 }
 
