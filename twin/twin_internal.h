@@ -393,9 +393,9 @@ struct tw_specimen {
 	int steps;
 	int rc;
 	/* adaptive mechanics steps: the change (°C's worth) and the time that trigger the next
-	 * step, the last step's error of the values carried between steps (µε), the air at the
-	 * last two steps */
-	double dT_next, dt_next, step_err, step_err_max, air_mech[2];
+	 * step, the largest error of the values carried between steps (µε), the air at the last
+	 * two steps */
+	double dT_next, dt_next, step_err_max, air_mech[2];
 	double wall_thermal, wall_mech; /* seconds spent, for the benchmarks */
 };
 

@@ -276,11 +276,11 @@ static int specimen_mech_step(struct tw_specimen *sp, double t)
 		for (int g = 0; g < sp->ng; g++)
 			if (fabs(sp->val_mech[1][g] - pred[g]) > err)
 				err = fabs(sp->val_mech[1][g] - pred[g]);
-		sp->step_err = err;
 		if (err > sp->step_err_max)
 			sp->step_err_max = err;
 		if (getenv("TCRIG_TWIN_DEBUG"))
-			fprintf(stderr, "twin: specimen %d: step at t=%.0f, change %.3f °C, error %.3f µε\n",
+			fprintf(stderr, "twin: specimen %d: step at t=%.0f, change %.3f °C, carried "
+					"value off by %.3f µε\n",
 				sp->kind, t, change, err);
 		adapt_step(sp, change, dt, err);
 	}
@@ -365,7 +365,7 @@ static void specimen_reset(struct tw_specimen *sp)
 	sp->steps = 0;
 	sp->dT_next = sp->model->cfg.max_dT;
 	sp->dt_next = sp->model->cfg.step_s;
-	sp->step_err = sp->step_err_max = 0;
+	sp->step_err_max = 0;
 	sp->air_mech[0] = sp->air_mech[1] = sp->model->T0;
 	sp->wall_thermal = sp->wall_mech = 0;
 }
@@ -826,9 +826,11 @@ int tc_twin_run(struct tc_twin_model *tw, const double *t, const double *air, si
 		if (getenv("TCRIG_TWIN_DEBUG"))
 			for (int i = 0; i < m->nsp; i++)
 				fprintf(stderr, "twin: specimen %d: %d steps, %ld iterations, heat %.3f s, "
-						"mechanics %.3f s\n",
+						"mechanics %.3f s, carried values off by %.3f µε at "
+						"most\n",
 					m->sp[i].kind, m->sp[i].steps, m->sp[i].iterations,
-					m->sp[i].wall_thermal, m->sp[i].wall_mech);
+					m->sp[i].wall_thermal, m->sp[i].wall_mech,
+					m->sp[i].step_err_max);
 	}
 	if (buf != out)
 		free(buf);
