@@ -517,6 +517,16 @@ static double run_fit(struct fit *f, int maxiter)
 				A[a * q + b] = A[b * q + a] = s;
 			}
 		}
+		/* a parameter the prediction does not feel stays where it is (a drift rate of a
+		 * channel that is no strain gauge) */
+		for (int a = 0; a < q; a++) {
+			if (A[a * q + a] * h[a] * h[a] > 1e-9 * (ssr + 1e-30))
+				continue;
+			for (int b = 0; b < q; b++)
+				A[a * q + b] = A[b * q + a] = 0;
+			A[a * q + a] = 1;
+			g[a] = 0;
+		}
 		for (int tries = 0; tries < 8 && !accepted; tries++, lambda *= 10) {
 			double moved = 0, s1;
 
