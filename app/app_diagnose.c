@@ -46,7 +46,7 @@ static void usage(FILE *f)
 	fprintf(f,
 		"usage: tcrig diagnose SESSION.h5 [-c twin.conf] [--effects a,b] [--json]\n"
 		"                      [--report out.html] [--gravel dem|linear|mc] [--step S]\n"
-		"                      [--window S] [--quiet]\n\n"
+		"                      [--window S] [--fd-zone MM] [--quiet]\n\n"
 		"Runs the twin on the session's own chamber history and reports where it fails\n"
 		"(channel, phase, temperature band, worst windows), what the residual looks like,\n"
 		"which effect not enabled explains it (each fitted, ranked by the residual it\n"
@@ -60,6 +60,8 @@ static void usage(FILE *f)
 		"  --step S        use a sample every S seconds of the session (default 10)\n"
 		"  --window S      length of the worst windows reported (default 900)\n"
 		"  --history FILE  the error history (default SESSION.h5.diagnosis.json)\n"
+		"  --fd-zone MM    zone size of the twin the sensitivities are taken on (default\n"
+		"                  12.5 when the twin's zones are finer; 0: the twin itself)\n"
 		"  --quiet         no progress on stderr\n");
 }
 
@@ -81,6 +83,7 @@ static int parse_args(int argc, char **argv, struct diag_args *a)
 		{"report", required_argument, NULL, 'r'},  {"gravel", required_argument, NULL, 'g'},
 		{"step", required_argument, NULL, 's'},	   {"window", required_argument, NULL, 'w'},
 		{"history", required_argument, NULL, 'H'}, {"quiet", no_argument, NULL, 'q'},
+		{"fd-zone", required_argument, NULL, 'z'},
 		{"help", no_argument, NULL, 'h'},	   {NULL, 0, NULL, 0}};
 	int c, rc;
 
@@ -114,6 +117,12 @@ static int parse_args(int argc, char **argv, struct diag_args *a)
 			break;
 		case 'H':
 			a->history = optarg;
+			break;
+		case 'z':
+			if ((rc = parse_number("--fd-zone", optarg, 0, &a->o.fd_zone_mm)) < 0)
+				return rc;
+			if (a->o.fd_zone_mm == 0)
+				a->o.fd_zone_mm = -1; /* the twin itself */
 			break;
 		case 'q':
 			a->o.quiet = 1;
@@ -441,6 +450,8 @@ static json_t *diagnosis_json(const struct diag_view *v)
 	json_object_set_new(o, "autocorrelation", num(d->rho));
 	json_object_set_new(o, "n_eff", num(d->n_eff));
 	json_object_set_new(o, "twin_runs", json_integer(d->runs));
+	json_object_set_new(o, "twin_runs_fd", json_integer(d->runs_fd));
+	json_object_set_new(o, "fd_zone_mm", num(d->fd_zone_mm));
 	json_object_set_new(o, "wall_s", num(d->wall_s));
 	return o;
 }
@@ -627,7 +638,8 @@ static void print_text(FILE *out, const struct diag_view *v, const char *twin_fl
 			json_number_value(json_object_get(r, "rmse_ue")), names[0] ? names : "none",
 			i + 1 == nh ? "   <- this run" : "");
 	}
-	fprintf(out, "(%d twin runs, %.1f s)\n", d->runs, d->wall_s);
+	fprintf(out, "(%d twin runs, %d of them for sensitivities at %g mm zones; %.1f s)\n", d->runs,
+		d->runs_fd, d->fd_zone_mm, d->wall_s);
 }
 
 /* ---- the report's sections ------------------------------------------------------------------ */

@@ -21,6 +21,7 @@
 #define ACCEPT_EXPLAINED 0.1 /* and it must remove a real part of the residual */
 #define CONFOUND_COS 0.95
 #define REFIT_MIN 0.02	     /* screened below this: not refitted, not tried again */
+#define FD_ZONE_MM 12.5	     /* the sensitivity model's zones (when the twin's are finer) */
 #define AIR_SMOOTH_S 60.0	     /* the chamber's air readings averaged over this */
 
 /* One set of effect settings to evaluate: the candidate (or joint) effects and their vectors. */
@@ -35,6 +36,12 @@ struct ctx {
 	struct tc_session *s;
 	struct tc_config cfg;
 	struct tc_twin_model *tw;
+	/* the sensitivity model: the same twin on a coarser grid, for the finite-difference
+	 * columns (what an effect's parameters change), while residuals and every step taken are
+	 * evaluated on tw itself; NULL when tw is already that coarse */
+	struct tc_twin_model *tw_s;
+	int sens;	/* run on tw_s (1) or tw (0) */
+	double *base_s;	/* tw_s's baseline prediction */
 	size_t n;	/* sampled times */
 	size_t *idx;	/* their scans */
 	double *t, *air;
@@ -45,7 +52,7 @@ struct ctx {
 	double *base;		 /* baseline prediction, nch x n */
 	double *rows;		 /* tc_twin_run output, n x nch */
 	double rho;
-	int runs;
+	int runs, runs_s;
 	/* calibration */
 	int ncal;
 	const struct tc_effect_ops *cal[8];
@@ -180,10 +187,16 @@ static int sample(struct ctx *x, double step_s)
 
 static void remove_offsets(const struct ctx *x, double *pred);
 
+static struct tc_twin_model *model(const struct ctx *x)
+{
+	return x->sens && x->tw_s ? x->tw_s : x->tw;
+}
+
 static int set_trial(struct ctx *x, const struct trial *tr, int enable)
 {
 	for (int k = 0; k < tr->n; k++) {
-		int rc = tc_twin_set_effect(x->tw, tr->ops[k]->name, enable, enable ? tr->p[k] : NULL);
+		int rc = tc_twin_set_effect(model(x), tr->ops[k]->name, enable,
+					    enable ? tr->p[k] : NULL);
 		if (rc < 0)
 			return rc;
 	}
@@ -195,9 +208,11 @@ static int set_trial(struct ctx *x, const struct trial *tr, int enable)
 static int run_twin(struct ctx *x, double *pred)
 {
 	struct tc_twin_result res;
-	int rc = tc_twin_run(x->tw, x->t, x->air, x->n, x->rows, &res);
+	int rc = tc_twin_run(model(x), x->t, x->air, x->n, x->rows, &res);
 
 	x->runs++;
+	if (model(x) == x->tw_s)
+		x->runs_s++;
 	if (rc < 0)
 		return rc;
 	for (int c = 0; c < x->nch; c++) {
@@ -293,7 +308,8 @@ static int predict_trial(struct ctx *x, const struct trial *tr, double *pred)
 		if (rc < 0)
 			return rc;
 	} else {
-		memcpy(pred, x->base, (size_t)x->nch * x->n * sizeof(double));
+		memcpy(pred, x->sens && x->tw_s ? x->base_s : x->base,
+		       (size_t)x->nch * x->n * sizeof(double));
 	}
 	for (int k = 0; k < meas.n; k++)
 		apply_measured(x, meas.ops[k], meas.p[k], pred);
@@ -355,6 +371,67 @@ static double ssq(const double *r, size_t m)
 	for (size_t i = 0; i < m; i++)
 		s += r[i] * r[i];
 	return s;
+}
+
+static int set_trial(struct ctx *x, const struct trial *tr, int enable);
+static int run_twin(struct ctx *x, double *pred);
+
+/*
+ * Finite-difference columns d(prediction)/dp of the parameters (eff_of[j], par_of[j]) of trial
+ * tr, on the sensitivity model: J (m × q), column j = (r(p) − r(p + h_j e_j)) / h_j with h_j 2 %
+ * of the parameter's range, and norm2[j] = |column|² h_j² (the change it makes). `enabled`: the
+ * trial's effects are the twin's own (a calibration) and stay enabled.
+ */
+static int fd_columns(struct ctx *x, const struct trial *tr, const int *eff_of,
+		      const int *par_of, int q, int enabled, double *J, double *norm2)
+{
+	size_t m = nres(x);
+	struct trial t = *tr;
+	double *pred = malloc((size_t)x->nch * x->n * sizeof(double));
+	double *r0 = malloc(m * sizeof(double)), *y = malloc(m * sizeof(double));
+	int rc = 0;
+
+	x->sens = 1;
+	if (!pred || !r0 || !y) {
+		rc = -ENOMEM;
+		goto out;
+	}
+	rc = enabled ? set_trial(x, &t, 1) : 0;
+	if (rc >= 0)
+		rc = enabled ? run_twin(x, pred) : predict_trial(x, &t, pred);
+	if (rc < 0)
+		goto out;
+	residual(x, pred, r0);
+	for (int j = 0; j < q; j++) {
+		int e = eff_of[j], k = par_of[j];
+		const struct tc_effect_param *pp = &t.ops[e]->param[k];
+		double h = FD_STEP * (pp->hi - pp->lo), save = t.p[e][k];
+		double *col = J + (size_t)j * m;
+
+		if (save + h > pp->hi)
+			h = -h;
+		t.p[e][k] = save + h;
+		rc = enabled ? set_trial(x, &t, 1) : 0;
+		if (rc >= 0)
+			rc = enabled ? run_twin(x, pred) : predict_trial(x, &t, pred);
+		t.p[e][k] = save;
+		if (rc < 0)
+			goto out;
+		residual(x, pred, y);
+		norm2[j] = 0;
+		for (size_t i = 0; i < m; i++) {
+			col[i] = (r0[i] - y[i]) / h;
+			norm2[j] += col[i] * col[i] * h * h;
+		}
+	}
+	if (enabled)
+		rc = set_trial(x, &t, 1); /* the sensitivity model back at the trial's point */
+out:
+	x->sens = 0;
+	free(pred);
+	free(r0);
+	free(y);
+	return rc;
 }
 
 /* RMSE of the strain channels (µε, unweighted) and of the temperatures (°C). */
@@ -497,14 +574,20 @@ static double run_fit(struct fit *f, int maxiter)
 	for (int it = 0; it < maxiter && isfinite(ssr); it++) {
 		int accepted = 0;
 
+		/* d(residual)/du on the sensitivity model (FD_STEP of the range is 0.02 of u) */
+		fit_apply(f, u);
+		if (fd_columns(x, &f->tr, f->eff_of, f->par_of, q, f->calibrate, J, h) < 0) {
+			f->error = -EIO;
+			goto out;
+		}
 		for (int j = 0; j < q; j++) {
-			memcpy(un, u, sizeof(double) * (size_t)q);
-			h[j] = u[j] + 0.02 <= 1 ? 0.02 : -0.02;
-			un[j] += h[j];
-			if (!isfinite(fit_eval(f, un, rn)))
-				goto out;
+			const struct tc_effect_param *pp = &f->tr.ops[f->eff_of[j]]->param[f->par_of[j]];
+			double span = pp->hi - pp->lo;
+
+			/* fd_columns: d(prediction)/dp; here d(residual)/du = −that × span */
 			for (size_t i = 0; i < m; i++)
-				J[(size_t)j * m + i] = (rn[i] - r[i]) / h[j];
+				J[(size_t)j * m + i] *= -span;
+			h[j] = sqrt(h[j]) / (sqrt(ssq(J + (size_t)j * m, m)) + 1e-300);
 		}
 		for (int a = 0; a < q; a++) {
 			g[a] = 0;
@@ -697,6 +780,7 @@ static void autocorrelation(struct ctx *x, struct tc_diagnosis *d)
 static int calibrate(struct ctx *x, struct tc_diagnosis *d)
 {
 	struct fit f = {.x = x, .calibrate = 1};
+	int rc;
 
 	if (x->ncal == 0)
 		return 0;
@@ -721,7 +805,27 @@ static int calibrate(struct ctx *x, struct tc_diagnosis *d)
 	}
 	if (set_trial(x, &f.tr, 1) < 0)
 		return -EINVAL;
+	if (x->tw_s) {
+		x->sens = 1;
+		rc = set_trial(x, &f.tr, 1);
+		x->sens = 0;
+		if (rc < 0)
+			return rc;
+	}
 	return run_twin(x, x->base);
+}
+
+/* The sensitivity model's own baseline (what measured-only trials start from there). */
+static int sensitivity_baseline(struct ctx *x)
+{
+	int rc;
+
+	if (!x->tw_s)
+		return 0;
+	x->sens = 1;
+	rc = run_twin(x, x->base_s);
+	x->sens = 0;
+	return rc;
 }
 
 /* Direction cosine of two weighted prediction differences. */
@@ -770,28 +874,23 @@ static int screen(struct ctx *x, const struct trial *base, struct tc_diag_candid
 		rc = -ENOMEM;
 		goto out;
 	}
-	for (int j = 0; j < q; j++) {
-		const struct tc_effect_param *pp = &o->param[pidx[j]];
-		double h = FD_STEP * (pp->hi - pp->lo), save = tr.p[me][pidx[j]];
-		double *col = J + (size_t)kept * m, norm = 0;
+	{
+		int eff_of[TC_DIAG_MAX_Q];
+		double norm2[TC_DIAG_MAX_Q];
 
-		if (save + h > pp->hi)
-			h = -h;
-		tr.p[me][pidx[j]] = save + h;
-		rc = predict_trial(x, &tr, pred);
-		tr.p[me][pidx[j]] = save;
-		if (rc < 0)
+		for (int j = 0; j < q; j++)
+			eff_of[j] = me;
+		if ((rc = fd_columns(x, &tr, eff_of, pidx, q, 0, J, norm2)) < 0)
 			goto out;
-		residual(x, pred, y);
-		/* column: d(prediction)/dp = −d(residual)/dp */
-		for (size_t i = 0; i < m; i++) {
-			col[i] = (rd[i] - y[i]) / h;
-			norm += col[i] * col[i] * h * h;
-		}
 		/* a parameter the prediction does not feel (a drift rate of a channel that is not
 		 * a strain gauge, a freezing point when nothing freezes) is not fitted */
-		if (norm > 1e-9 * (ssr0 + 1e-30))
+		for (int j = 0; j < q; j++) {
+			if (!(norm2[j] > 1e-9 * (ssr0 + 1e-30)))
+				continue;
+			if (kept != j)
+				memcpy(J + (size_t)kept * m, J + (size_t)j * m, m * sizeof(double));
 			cd->pidx[kept++] = pidx[j];
+		}
 	}
 	cd->q = kept;
 	memcpy(cd->p, tr.p[me], sizeof(double) * (size_t)o->nparam);
@@ -1002,45 +1101,22 @@ static int acceptable(const struct tc_diag_candidate *c)
 /* The columns d(prediction)/dp of the accepted effects' fitted parameters at their fit (m × k
  * into J, k returned): the freedom they keep when another effect is screened on top of them. */
 static int accepted_columns(struct ctx *x, const struct tc_diagnosis *d, const struct trial *cur,
-			    const double *r_cur, double *J, int *eff_of, int *par_of)
+			    double *J, int *eff_of, int *par_of)
 {
-	size_t m = nres(x);
-	double *pred = malloc((size_t)x->nch * x->n * sizeof(double)), *y = malloc(m * sizeof(double));
-	struct trial tr = *cur;
-	int k = 0, rc = 0;
+	double norm2[TC_DIAG_MAX_Q];
+	int k = 0, rc;
 
-	if (!pred || !y) {
-		rc = -ENOMEM;
-		goto out;
-	}
 	for (int e = 0; e < d->nmissing; e++) {
 		const struct tc_diag_candidate *c = &d->cand[d->missing[e]];
-		const struct tc_effect_ops *o = tr.ops[e];
 
 		for (int j = 0; j < c->q && k < TC_DIAG_MAX_Q; j++) {
-			const struct tc_effect_param *pp = &o->param[c->pidx[j]];
-			double h = FD_STEP * (pp->hi - pp->lo), save = tr.p[e][c->pidx[j]];
-
-			if (save + h > pp->hi)
-				h = -h;
-			tr.p[e][c->pidx[j]] = save + h;
-			rc = predict_trial(x, &tr, pred);
-			tr.p[e][c->pidx[j]] = save;
-			if (rc < 0)
-				goto out;
-			residual(x, pred, y);
-			for (size_t i = 0; i < m; i++)
-				J[(size_t)k * m + i] = (r_cur[i] - y[i]) / h;
 			eff_of[k] = e;
 			par_of[k] = c->pidx[j];
 			k++;
 		}
 	}
-	rc = k;
-out:
-	free(pred);
-	free(y);
-	return rc;
+	rc = fd_columns(x, cur, eff_of, par_of, k, 0, J, norm2);
+	return rc < 0 ? rc : k;
 }
 
 /* Screens candidate o on top of the accepted effects cur, with their parameters free to move
@@ -1073,25 +1149,24 @@ static int screen_on_top(struct ctx *x, const struct trial *cur, const double *J
 	residual(x, pred, rd);
 	memcpy(J, Ja, m * (size_t)ka * sizeof(double));
 	q = fit_params(o, pidx);
-	for (int j = 0; j < q && ka + kc < 2 * TC_DIAG_MAX_Q - 1; j++) {
-		const struct tc_effect_param *pp = &o->param[pidx[j]];
-		double h = FD_STEP * (pp->hi - pp->lo), save = tr.p[me][pidx[j]], norm = 0;
-		double *col = J + (size_t)(ka + kc) * m;
+	if (ka + q > 2 * TC_DIAG_MAX_Q - 1)
+		q = 2 * TC_DIAG_MAX_Q - 1 - ka;
+	{
+		int eff_of_c[TC_DIAG_MAX_Q];
+		double norm2[TC_DIAG_MAX_Q];
 
-		if (save + h > pp->hi)
-			h = -h;
-		tr.p[me][pidx[j]] = save + h;
-		rc = predict_trial(x, &tr, pred);
-		tr.p[me][pidx[j]] = save;
-		if (rc < 0)
+		for (int j = 0; j < q; j++)
+			eff_of_c[j] = me;
+		if ((rc = fd_columns(x, &tr, eff_of_c, pidx, q, 0, J + (size_t)ka * m, norm2)) < 0)
 			goto out;
-		residual(x, pred, y);
-		for (size_t i = 0; i < m; i++) {
-			col[i] = (rd[i] - y[i]) / h;
-			norm += col[i] * col[i] * h * h;
-		}
-		if (norm > 1e-9 * (ssr_cur + 1e-30))
+		for (int j = 0; j < q; j++) {
+			if (!(norm2[j] > 1e-9 * (ssr_cur + 1e-30)))
+				continue;
+			if (kc != j)
+				memcpy(J + (size_t)(ka + kc) * m, J + (size_t)(ka + j) * m,
+				       m * sizeof(double));
 			cd->pidx[kc++] = pidx[j];
+		}
 	}
 	cd->q = kc;
 	memcpy(cd->p, tr.p[me], sizeof(double) * (size_t)o->nparam);
@@ -1185,7 +1260,7 @@ static int choose_missing(struct ctx *x, struct tc_diagnosis *d)
 		double ssr2, dbic, rm, neff, expl;
 		struct trial tr, best_acc = cur;
 
-		ka = accepted_columns(x, d, &cur, r, Ja, eff_of, par_of);
+		ka = accepted_columns(x, d, &cur, Ja, eff_of, par_of);
 		if (ka < 0) {
 			rc = ka;
 			goto out;
@@ -1288,6 +1363,7 @@ static int setup(struct ctx *x, const char *path, struct tc_diagnosis *d)
 	struct tc_twin_opts to;
 	struct tc_twin_info info;
 	char label[600];
+	double fd_zone;
 	int rc;
 
 	rc = tc_session_read(path, &x->s);
@@ -1315,9 +1391,24 @@ static int setup(struct ctx *x, const char *path, struct tc_diagnosis *d)
 	rc = tc_twin_create(&x->tw, &x->cfg, &to);
 	if (rc < 0)
 		return rc;
+	tc_twin_info(x->tw, &info);
+	fd_zone = x->o->fd_zone_mm > 0 ? x->o->fd_zone_mm : x->o->fd_zone_mm < 0 ? 0 : FD_ZONE_MM;
+	if (fd_zone > 0 && info.zone_mm < fd_zone - 1e-9) {
+		to.zone_mm = fd_zone;
+		rc = tc_twin_create(&x->tw_s, &x->cfg, &to);
+		if (rc < 0)
+			return tc_err_prefix(rc, "the twin at %g mm for the sensitivities", fd_zone);
+		x->base_s = malloc((size_t)x->nch * x->n * sizeof(double));
+		if (!x->base_s)
+			return -ENOMEM;
+	}
+	d->fd_zone_mm = x->tw_s ? fd_zone : info.zone_mm;
 	rc = parse_effects(x, d, x->o->effects);
-	for (int e = 0; rc >= 0 && e < x->ncal; e++)
+	for (int e = 0; rc >= 0 && e < x->ncal; e++) {
 		rc = tc_twin_set_effect(x->tw, x->cal[e]->name, 1, x->cal_p[e]);
+		if (rc >= 0 && x->tw_s)
+			rc = tc_twin_set_effect(x->tw_s, x->cal[e]->name, 1, x->cal_p[e]);
+	}
 	if (rc < 0)
 		return rc;
 	tc_twin_info(x->tw, &info);
@@ -1357,11 +1448,14 @@ int tc_diagnose(const char *path, const struct tc_diag_opts *o, struct tc_diagno
 		tc_diag_where(&d->prob, o->window_s > 0 ? o->window_s : 900, &d->where);
 		tc_diag_signature(&d->prob, &d->sig);
 		rmse_of(&x, x.base, &d->rmse_ue, &d->rmse_C);
-		rc = candidates(&x, d);
+		rc = sensitivity_baseline(&x);
+		if (rc >= 0)
+			rc = candidates(&x, d);
 	}
 	if (rc >= 0)
 		rc = choose_missing(&x, d);
 	d->runs = x.runs;
+	d->runs_fd = x.runs_s;
 	d->wall_s = now_wall() - t0;
 	/* keep what the problem points to */
 	if (rc >= 0) {
@@ -1390,6 +1484,9 @@ int tc_diagnose(const char *path, const struct tc_diag_opts *o, struct tc_diagno
 	(void)dummy;
 	if (x.tw)
 		tc_twin_destroy(x.tw);
+	if (x.tw_s)
+		tc_twin_destroy(x.tw_s);
+	free(x.base_s);
 	tc_config_free(&x.cfg);
 	tc_session_free(x.s);
 	free(x.idx);

@@ -45,6 +45,8 @@ struct tc_diag_opts {
 	double step_s;		 /* use a sample every step_s of the session (default 10 s) */
 	double window_s;	 /* failing windows (default 900 s) */
 	int refit;		 /* candidates refitted fully (default 3) */
+	double fd_zone_mm;	 /* zones of the twin the sensitivities are taken on (0: 12.5 mm;
+				  * < 0: the twin itself) */
 	int quiet;
 	FILE *log;		 /* progress, or NULL */
 };
@@ -88,7 +90,9 @@ struct tc_diagnosis {
 	int missing[TC_DIAG_MAX_MISSING]; /* indexes into cand */
 	double rmse_ue_missing;		/* strain RMSE with the missing effects added */
 	double noise_ue;		/* the strain channels' pooled noise σ */
-	int runs;			/* twin runs made */
+	int runs;			/* twin runs made (both models) */
+	int runs_fd;			/* of which on the sensitivity model */
+	double fd_zone_mm;		/* the sensitivities' zone size */
 	double wall_s;
 	/* storage */
 	double *buf;
