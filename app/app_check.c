@@ -6,7 +6,11 @@
 #include "app_check.h"
 #include "app_watch.h"
 
+#include "../twin/diagnose.h"
+
+#include <libgen.h>
 #include <string.h>
+#include <unistd.h>
 
 /* ---- helpers ------------------------------------------------------------------------------ */
 
@@ -398,6 +402,67 @@ static const struct tc_check_provider check_decoder = {
 	.compute = decoder_compute,
 };
 
+/* ---- the diagnosis (issue 7) ----------------------------------------------------------------- */
+
+/* The twin a session with a hidden effect is diagnosed with: hidden/NAME.twin.conf beside it
+ * (NAME the session's file name without .h5); 0 when the session has none. */
+static int diagnosis_twin(const char *session, char *out, size_t n)
+{
+	char dir[TC_PATH_LEN], base[TC_PATH_LEN];
+	size_t len;
+
+	tc_strlcpy(dir, session, sizeof(dir));
+	tc_strlcpy(base, session, sizeof(base));
+	len = strlen(basename(base));
+	if (len < 4 || strcmp(basename(base) + len - 3, ".h5") != 0)
+		return 0;
+	basename(base)[len - 3] = '\0';
+	snprintf(out, n, "%s/hidden/%s.twin.conf", dirname(dir), basename(base));
+	return access(out, R_OK) == 0;
+}
+
+static int diagnosis_compute(const struct tc_check_input *in, struct tc_qgroup *g)
+{
+	struct tc_diag_opts o = {0};
+	struct tc_diagnosis *d;
+	char twin[TC_PATH_LEN * 2 + 32];
+	int rc;
+
+	if (!diagnosis_twin(in->session, twin, sizeof(twin)))
+		return TC_CHECK_NOT_APPLICABLE;
+	o.twin_config = twin;
+	o.quiet = 1;
+	rc = tc_diagnose(in->session, &o, &d);
+	if (rc < 0)
+		return rc;
+	for (int i = 0; i < d->ncand && rc == 0; i++) {
+		const struct tc_diag_candidate *c = &d->cand[i];
+
+		rc = tc_qgroup_addf(g, i + 1, "%s rank", c->effect);
+		if (rc == 0)
+			rc = tc_qgroup_addf(g, c->explained, "%s explained", c->effect);
+		if (rc == 0 && isfinite(c->delta_bic))
+			rc = tc_qgroup_addf(g, c->delta_bic, "%s delta_bic", c->effect);
+	}
+	for (int i = 0; i < d->nmissing && rc == 0; i++)
+		rc = tc_qgroup_addf(g, 1, "missing %s", d->cand[d->missing[i]].effect);
+	if (rc == 0)
+		rc = tc_qgroup_add(g, "rmse_ue", d->rmse_ue);
+	if (rc == 0)
+		rc = tc_qgroup_add(g, "rmse_ue_with_missing", d->rmse_ue_missing);
+	tc_diagnosis_free(d);
+	return rc;
+}
+
+static const struct tc_check_provider check_diagnosis = {
+	.name = "diagnosis",
+	.what = "tcrig diagnose with hidden/NAME.twin.conf: each candidate's rank, explained share, "
+		"ΔBIC; the effects found missing; the RMSE without and with them",
+	.tol = {1e-9, 1e-6},
+	.digits = 10,
+	.compute = diagnosis_compute,
+};
+
 /* ---- the table -------------------------------------------------------------------------------- */
 
 static const struct tc_check_provider *const providers[] = {
@@ -411,7 +476,7 @@ static const struct tc_check_provider *const providers[] = {
 	&check_phases,
 	&check_events,
 	&check_decoder,
-	/* issue 7, the diagnosis: &check_diagnosis (app_check.h says what it holds) */
+	&check_diagnosis,
 };
 
 const struct tc_check_provider *const *tc_check_providers(int *n)
@@ -430,6 +495,12 @@ int tc_check_compute(const struct tc_check_input *in, struct tc_qgroup *groups, 
 
 		tc_qgroup_init(&groups[n], p->name, p->what, p->tol, p->digits);
 		rc = p->compute(in, &groups[n]);
+		if (rc == TC_CHECK_NOT_APPLICABLE) {
+			/* the session has nothing this provider checks: no group at all */
+			tc_qgroup_free(&groups[n]);
+			rc = 0;
+			continue;
+		}
 		n++;
 		if (rc < 0) {
 			tc_err_prefix(rc, "checked quantity \"%s\"", p->name);

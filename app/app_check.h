@@ -11,16 +11,18 @@
  * `make regress-update REASON="..."` (until then --check reports it as a new quantity, and
  * fails: a quantity nobody has looked at is not checked).
  *
- * The slot for the diagnosis (issue 7), not filled yet: a provider named "diagnosis" that runs
- * the diagnosis on the replayed session (in->out, in->cfg) and puts its ranking of candidate
- * effects into the group as numbers keyed by effect name (DESIGN.md's `candidates`, `missing`):
+ * The diagnosis (issue 7): the provider "diagnosis" runs `tcrig diagnose` on a recorded session
+ * that has a hidden effect (the twin to diagnose it with is hidden/NAME.twin.conf beside it; a
+ * session without one has no such group) and keeps its ranking as numbers keyed by effect name
+ * (DESIGN.md's `candidates`, `missing`):
  *   "<effect> rank"       1 for the best candidate, 2 for the next, ...
  *   "<effect> explained"  the fraction of the residual it removes
- *   "<effect> delta_bic"  its ΔBIC
+ *   "<effect> delta_bic"  its ΔBIC (for those refitted)
  *   "missing <effect>"    1 for each effect it concludes is missing
- * with a tolerance that keeps ranks and the missing set exact and lets the fractions and ΔBIC
- * move by about 1e-6 (several groups, "diagnosis_rank" and "diagnosis_fit", if one tolerance
- * does not fit both). It is listed in app_check.c's table where the comment says.
+ *   "rmse_ue", "rmse_ue_with_missing"
+ * with a relative tolerance of 1e-6, which keeps ranks and the missing set exact.
+ *
+ * A provider whose compute returns TC_CHECK_NOT_APPLICABLE adds no group for that session.
  */
 #ifndef TC_APP_CHECK_H
 #define TC_APP_CHECK_H
@@ -38,6 +40,8 @@ struct tc_check_input {
 	const struct tc_summary *summary;     /* the replay's end-of-test α table, as printed */
 	const struct tc_source_stats *source; /* the replay source's counters (the decoder's) */
 };
+
+#define TC_CHECK_NOT_APPLICABLE 1 /* compute: nothing of this group in this session */
 
 struct tc_check_provider {
 	const char *name; /* the group's key in the expected file */

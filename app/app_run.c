@@ -11,6 +11,7 @@
 #include "../drivers/drivers.h"
 
 #include <getopt.h>
+#include <limits.h>
 #include <signal.h>
 #include <stdlib.h>
 #include <string.h>
@@ -450,13 +451,20 @@ static int setup(struct tc_run *r)
 	if (o->source)
 		tc_strlcpy(r->cfg.source, o->source, sizeof(r->cfg.source));
 	if (o->truth) {
-		if (tc_truth_is_twin_file(o->truth) && access(o->truth, R_OK) != 0)
-			return tc_err(-errno, "--truth %s: %s", o->truth, strerror(errno));
-		if (!tc_truth_find(o->truth))
+		char abs[PATH_MAX];
+		const char *t = o->truth;
+
+		if (!tc_truth_find(t))
 			return tc_err_prefix(-EINVAL, "--truth");
-		if (strlen(o->truth) >= sizeof(r->cfg.sim.truth))
-			return tc_err(-ENAMETOOLONG, "--truth: the path is too long");
-		tc_strlcpy(r->cfg.sim.truth, o->truth, sizeof(r->cfg.sim.truth));
+		/* a file named on the command line is the shell's, not the rig's: made absolute */
+		if (tc_truth_is_twin_file(t)) {
+			if (!realpath(t, abs))
+				return tc_err(-errno, "--truth %s: %s", t, strerror(errno));
+			t = abs;
+		}
+		if (strlen(t) >= sizeof(r->cfg.sim.truth))
+			return tc_err(-ENAMETOOLONG, "--truth %s: the path is too long", t);
+		tc_strlcpy(r->cfg.sim.truth, t, sizeof(r->cfg.sim.truth));
 	}
 	if (isfinite(o->final_C) && (rc = tc_config_set_final(&r->cfg, o->final_C)) < 0)
 		return rc;

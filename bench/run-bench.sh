@@ -73,3 +73,19 @@ for g in linear mc dem; do
 done
 w=$(best_of 1 quiet ./build/tcrig run --sim --speed max --final -20 --quiet -o "$tmp/t.h5" -c config/rig.conf)
 echo "run: 9-hour -20 °C simulated test whose gauges sample the twin (DEM gravel, the shipped default): $w s"
+
+# ---- the diagnosis (issue 7): a 9-hour session at 1 Hz with relaxation hidden, all candidates ---
+sed -e 's/gravel_model = "dem";/gravel_model = "linear";/' config/twin.conf >"$tmp/lin.conf"
+sed -e 's/^  zone_mm = 5.0;/  zone_mm = 12.5;/' -e 's/thermal_dt_s = 30.0;/thermal_dt_s = 120.0;/' \
+	"$tmp/lin.conf" >"$tmp/quick.conf"
+for tw in quick lin; do
+	sed 's/enabled = \["alpha_T"\];/enabled = ["alpha_T", "relaxation"]; relaxation = { g = 0.4; log10_tau_s = 3.3; };/' \
+		"$tmp/$tw.conf" >"$tmp/$tw-hidden.conf"
+	quiet ./build/tcrig run --sim --speed max --truth "$tmp/$tw-hidden.conf" --no-twin --quiet \
+		-o "$tmp/d-$tw.h5" -c config/rig.conf >/dev/null
+	o=$(./build/tcrig diagnose "$tmp/d-$tw.h5" -c "$tmp/$tw.conf" --json --quiet)
+	echo "$o" | /usr/bin/python3 -c 'import json,sys
+d=json.load(sys.stdin); tw=sys.argv[1]
+what={"quick":"the quick twin (linear gravel, 12.5 mm zones, 120 s heat steps)","lin":"the twin at its default resolution (5 mm zones), linear gravel, sensitivities at 12.5 mm"}[tw]
+print("diagnose: 9-hour session at 1 Hz, all %d candidates, %s: %.1f s wall, %d twin runs (%d for sensitivities), missing %s" % (len(d["candidates"]), what, d["wall_s"], d["twin_runs"], d["twin_runs_fd"], ",".join(d["missing"]) or "none"))' "$tw"
+done

@@ -632,7 +632,7 @@ static double run_fit(struct fit *f, int maxiter)
 				ssr = s1;
 				accepted = 1;
 				lambda = fmax(lambda / 100, 1e-7);
-				if (gain < 1e-5)
+				if (gain < 1e-3)
 					it = maxiter; /* converged */
 			}
 		}

@@ -37,7 +37,16 @@ static int create_with(void **st, const struct tc_config *cfg, const char *path)
  * simulator asked for one by path) */
 static int twin_truth_create(void **st, const struct tc_config *cfg)
 {
-	return create_with(st, cfg, is_path(cfg->sim.truth) ? cfg->sim.truth : NULL);
+	char path[2 * TC_PATH_LEN + 2];
+
+	if (!is_path(cfg->sim.truth))
+		return create_with(st, cfg, NULL);
+	/* a relative name is the rig's, as its other files are: beside rig.conf */
+	if (cfg->sim.truth[0] != '/' && cfg->dir[0])
+		snprintf(path, sizeof(path), "%s/%s", cfg->dir, cfg->sim.truth);
+	else
+		tc_strlcpy(path, cfg->sim.truth, sizeof(path));
+	return create_with(st, cfg, path);
 }
 
 static int twin_truth_advance(void *st, double t, double air_C)

@@ -49,6 +49,7 @@ sma13-bus-drop-reset   bus  SMA13    final-m10  -
 #   sma13-hidden-relaxation  sim  SMA13  final-m20  truth:hidden/relaxation.conf
 # They need the FDM-DEM twin as a truth model (issue 5) and its effects (issue 7); none yet.
 HIDDEN='
+sma13-hidden-relaxation  sim  SMA13    final-m20  truth:hidden/relaxation.conf
 '
 
 [ -x "$TCRIG" ] || { echo "make-sessions.sh: $TCRIG: build it first (make)" >&2; exit 2; }
@@ -78,6 +79,8 @@ EOF
 make_config() { # DIR MIXTURE PROGRAM
 	cp -r "$ROOT/config" "$1"
 	rig=$1/rig.conf
+	# the simple truth model unless a row says otherwise (the shipped default is the twin)
+	edit "$rig" 'truth = "twin";' 'truth = "simple";'
 	edit "$rig" 'scan_rate_hz = 1.0;' 'scan_rate_hz = 0.05;'
 	edit "$rig" 'mixture = "SMA13";' "mixture = \"$2\";"
 	edit "$rig" 'program = "final-m20";' "program = \"$3\";"

@@ -286,6 +286,20 @@ class Command(DiagnoseCase):
         self.assertNotIn("Sanitizer", p.stderr)
         self.assertEqual(json.loads(p.stdout)["missing"], ["sensor_lag"])
 
+    def test_the_regression_session_with_relaxation_hidden_guards_the_finding(self):
+        """replay/sessions/sma13-hidden-relaxation.h5: its expected results hold the diagnosis,
+        and they say relaxation, first and missing."""
+        path = os.path.join(ROOT, "replay", "sessions", "sma13-hidden-relaxation.h5")
+        with open(path + ".expected.json", encoding="utf-8") as f:
+            q = json.load(f)["quantities"]["diagnosis"]["values"]
+        self.assertEqual(q["relaxation rank"], 1)
+        self.assertEqual(q["missing relaxation"], 1)
+        self.assertEqual([k for k in q if k.startswith("missing ")], ["missing relaxation"])
+        self.assertLess(q["rmse_ue_with_missing"], 0.1 * q["rmse_ue"])
+        p = run(["replay", "--check", path], timeout=300)
+        self.assertEqual(p.returncode, 0, p.stdout + p.stderr)
+        self.assertRegex(p.stdout, r"in 11 quantities: all within their tolerance")
+
     def test_bad_input_is_refused_with_its_name(self):
         p = run(["diagnose", self.path("nothing.h5")])
         self.assertEqual(p.returncode, 2)
