@@ -859,7 +859,9 @@ static int sec_history(struct tc_report *rep, FILE *out, void *ctx)
 	fprintf(out, "];\nnew Dygraph(document.getElementById(\"diag-history\"), rows, {labels: "
 		     "[\"run\", \"strain RMSE (µε)\"], drawPoints: true, pointSize: 4, "
 		     "includeZero: true, xlabel: \"diagnosis\", ylabel: \"µε\", "
-		     "axes: {x: {pixelsPerLabel: 40}}, dateWindow: [0.5, %zu.5]});\n"
+		     "axes: {x: {pixelsPerLabel: 40, axisLabelFormatter: function (x) { "
+		     "return Math.abs(x - Math.round(x)) < 1e-9 ? String(Math.round(x)) : ''; }}}, "
+		     "dateWindow: [0.5, %zu.5]});\n"
 		     "document.getElementById(\"diag-history\").setAttribute(\"data-ready\", \"1\");\n"
 		     "});</script>\n",
 		n);

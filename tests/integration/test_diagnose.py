@@ -274,6 +274,27 @@ class Command(DiagnoseCase):
                     "sec-diag-history", "diag-res-strain", "diag-candidates"):
             self.assertIn(sec, html)
         self.assertNotIn("<script src=", html)
+        # in a real browser: the residual plots and the falling history drawn, the ranking
+        import chromium_cdp as cdp
+        b = cdp.Browser(1280, 2400)
+        try:
+            b.open("file://" + rep)
+            for plot in ("diag-res-strain", "diag-res-temp", "diag-history"):
+                b.wait_for("document.getElementById(%r).getAttribute('data-ready') === '1'"
+                           % plot, 30)
+                self.assertGreater(b.eval("document.getElementById(%r).querySelectorAll("
+                                          "'canvas').length" % plot), 0, plot)
+            self.assertEqual(b.eval("document.getElementById('diag-missing').textContent"),
+                             "none")
+            self.assertEqual(b.eval("document.getElementById('diag-rmse').textContent"),
+                             "%.2f" % hist["runs"][1]["rmse_ue"])
+            rows = b.eval("Array.from(document.querySelectorAll('#diag-history-table tbody tr'))"
+                          ".map(function (r) { return r.cells[3].textContent; }).join(' ')")
+            first, second = [float(v) for v in rows.split()]
+            self.assertGreater(first, 3 * second)
+            b.screenshot(artifact("diagnose-report.png"))
+        finally:
+            b.close()
 
     def test_a_diagnosis_is_clean_under_asan_and_ubsan(self):
         """The whole diagnosis (calibration, screening, refits, forward selection, report) with
