@@ -1332,24 +1332,34 @@ out:
 
 /* ---- the whole ----------------------------------------------------------------------------- */
 
-static int parse_effects(struct ctx *x, struct tc_diagnosis *d, const char *list)
+/* Adds the effects of list ("a,b") to those calibrated; from_config: they are the twin's own
+ * (effects.calibrate) and start from their configured values, else from their defaults. */
+static int parse_effects(struct ctx *x, struct tc_diagnosis *d, const char *list, int from_config)
 {
 	char buf[512], *save = NULL;
-	size_t len = 0;
+	size_t len = strlen(d->calibrated);
 
 	if (!list || !list[0])
 		return 0;
 	tc_strlcpy(buf, list, sizeof(buf));
 	for (char *tok = strtok_r(buf, ",", &save); tok; tok = strtok_r(NULL, ",", &save)) {
 		const struct tc_effect_ops *o = tc_effect_find(tok);
+		int dup = 0;
+
 		if (!o)
 			return tc_err(-EINVAL, "--effects: %s", tc_err_msg());
+		for (int e = 0; e < x->ncal; e++)
+			dup |= x->cal[e] == o;
+		if (dup)
+			continue;
 		if (x->ncal == 8)
 			return tc_err(-EINVAL, "--effects: at most 8 effects");
 		x->cal[x->ncal] = o;
 		tc_strlcpy(d->cal_effect[x->ncal], o->name, sizeof(d->cal_effect[0]));
 		for (int k = 0; k < o->nparam; k++)
 			x->cal_p[x->ncal][k] = o->param[k].def;
+		if (from_config && tc_twin_get_effect(x->tw, o->name, x->cal_p[x->ncal]) < 0)
+			return tc_err(-EINVAL, "effects.calibrate: %s", tc_err_msg());
 		x->ncal++;
 		len += (size_t)snprintf(d->calibrated + len, sizeof(d->calibrated) - len, "%s%s",
 					len ? "," : "", o->name);
@@ -1403,7 +1413,11 @@ static int setup(struct ctx *x, const char *path, struct tc_diagnosis *d)
 			return -ENOMEM;
 	}
 	d->fd_zone_mm = x->tw_s ? fd_zone : info.zone_mm;
-	rc = parse_effects(x, d, x->o->effects);
+	rc = parse_effects(x, d, x->o->effects, 0);
+	/* and those the twin's configuration says to calibrate (effects.calibrate), from their
+	 * configured values */
+	if (rc >= 0)
+		rc = parse_effects(x, d, info.calibrate, 1);
 	for (int e = 0; rc >= 0 && e < x->ncal; e++) {
 		rc = tc_twin_set_effect(x->tw, x->cal[e]->name, 1, x->cal_p[e]);
 		if (rc >= 0 && x->tw_s)

@@ -370,6 +370,27 @@ static int parse_effects(const struct tc_cfg_ctx *cx, const config_setting_t *tw
 			}
 			continue;
 		}
+		if (strcmp(nm, "calibrate") == 0) {
+			/* the effects `tcrig diagnose` calibrates to the session it diagnoses (besides
+			 * its --effects); each must be enabled */
+			if (!config_setting_is_array(s) && !config_setting_is_list(s))
+				return tc_err(-EINVAL, "%s: expected a list of effect names",
+					      tc_cfg_where(cx, s, where, sizeof(where)));
+			for (int k = 0; k < config_setting_length(s); k++) {
+				const char *en = config_setting_get_string_elem(s, k);
+
+				e = en ? tc_effect_index(en) : -1;
+				if (e < 0) {
+					if (en)
+						tc_effect_find(en);
+					return tc_err_prefix(-EINVAL, "%s",
+							     tc_cfg_where(cx, s, where,
+									  sizeof(where)));
+				}
+				c->calibrate[e] = 1;
+			}
+			continue;
+		}
 		e = tc_effect_index(nm);
 		if (e < 0) {
 			tc_effect_find(nm);
@@ -591,11 +612,17 @@ out:
 
 int tw_cfg_effects_text(const struct tw_cfg *c, char *buf, size_t n)
 {
+	return tw_cfg_effects_list(c, c->enabled, buf, n);
+}
+
+int tw_cfg_effects_list(const struct tw_cfg *c, const int *which, char *buf, size_t n)
+{
 	size_t len = 0;
 
+	(void)c;
 	buf[0] = '\0';
 	for (int e = 0; e < tc_effect_count(); e++)
-		if (c->enabled[e])
+		if (which[e])
 			len += (size_t)snprintf(buf + len, n > len ? n - len : 0, "%s%s",
 						len ? "," : "", tc_effect_at(e)->name);
 	return 0;

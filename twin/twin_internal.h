@@ -56,6 +56,7 @@ struct tw_cfg {
 	double g_E, g_nu, g_phi, g_c, g_t; /* Pa, -, rad, Pa, Pa */
 	/* effects */
 	int enabled[TC_EFFECT_MAX];
+	int calibrate[TC_EFFECT_MAX]; /* effects.calibrate: the diagnosis fits them to a session */
 	double p[TC_EFFECT_MAX][TC_EFFECT_MAX_PARAMS];
 	/* calibration */
 	int ncal;
@@ -70,6 +71,7 @@ int tw_cfg_load(struct tw_cfg *c, const struct tc_config *rig, const struct tc_t
 int tw_cfg_param(struct tw_cfg *c, const char *name, double **addr, double *scale, double *lo,
 		 double *hi);
 int tw_cfg_effects_text(const struct tw_cfg *c, char *buf, size_t n);
+int tw_cfg_effects_list(const struct tw_cfg *c, const int *which, char *buf, size_t n);
 
 /* ---- sparse SPD solves (twin_sparse.c, CHOLMOD) ------------------------------------------- */
 

@@ -759,6 +759,7 @@ void tc_twin_info(const struct tc_twin_model *tw, struct tc_twin_info *info)
 	info->zone_mm = m->cfg.zone * 1e3;
 	info->size_cut_mm = m->cfg.size_cut * 1e3;
 	tw_cfg_effects_text(&m->cfg, info->effects, sizeof(info->effects));
+	tw_cfg_effects_list(&m->cfg, m->cfg.calibrate, info->calibrate, sizeof(info->calibrate));
 	for (int i = 0; i < m->nsp; i++)
 		if (m->sp[i].kind == TW_COMPOSITE)
 			tw_mech_info(&m->sp[i], info);

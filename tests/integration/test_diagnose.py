@@ -307,6 +307,23 @@ class Command(DiagnoseCase):
         self.assertNotIn("Sanitizer", p.stderr)
         self.assertEqual(json.loads(p.stdout)["missing"], ["sensor_lag"])
 
+    def test_the_twin_config_can_say_what_to_calibrate(self):
+        """effects.calibrate in twin.conf: as --effects, from the configured values."""
+        h5 = self.session("relaxcfg", {"relaxation": HIDDEN["relaxation"]})
+        conf = self.write("cal.conf", self.quick_text.replace(
+            'enabled = ["alpha_T"];', 'enabled = ["alpha_T", "relaxation"]; '
+            'calibrate = ["relaxation"]; relaxation = { g = 0.2; log10_tau_s = 3.0; };', 1))
+        d = self.diagnose(h5, twin=conf)
+        self.assertEqual(d["twin"]["effects"], ["alpha_T", "relaxation"])
+        fit = d["twin"]["calibrated"]["relaxation"]
+        self.assertTrue(close(fit["g"], 0.4, ""), fit)
+        self.assertLessEqual(d["rmse_ue"], 1.5 * d["noise_ue"])
+        bad = self.write("bad.conf", self.quick_text.replace(
+            'enabled = ["alpha_T"];', 'enabled = ["alpha_T"]; calibrate = ["relaxion"];', 1))
+        p = run(["diagnose", h5, "-c", bad, "--quiet"])
+        self.assertEqual(p.returncode, 2)
+        self.assertRegex(p.stderr, r"bad.conf:\d+: .*relaxion")
+
     def test_the_regression_session_with_relaxation_hidden_guards_the_finding(self):
         """replay/sessions/sma13-hidden-relaxation.h5: its expected results hold the diagnosis,
         and they say relaxation, first and missing."""
