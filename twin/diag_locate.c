@@ -342,6 +342,24 @@ static double fit_shape(const struct shape_ctx *x, shape_fn fn, double param, do
 	return ss_total > 0 ? removed / ss_total : 0;
 }
 
+/* The best of a hold shape's time constants, 5 min to 2 h: its explained share (amp, tau). */
+static double best_time_constant(const struct shape_ctx *x, shape_fn fn, double *amp, double ss,
+				 double *tau_out)
+{
+	double best = -1, a[TC_MAX_CH];
+
+	for (double tau = 300; tau <= 7200; tau *= 2) {
+		double e = fit_shape(x, fn, tau, a, ss);
+
+		if (e > best) {
+			best = e;
+			*tau_out = tau;
+			memcpy(amp, a, sizeof(a));
+		}
+	}
+	return best;
+}
+
 static int cmp_shape(const void *a, const void *b)
 {
 	const struct tc_diag_shape *x = a, *y = b;
@@ -447,22 +465,12 @@ void tc_diag_signature(const struct tc_diag_problem *p, struct tc_diag_signature
 	if (best >= 0)
 		add_shape(s, "step_below", best, best_p, best_amp, p->nch,
 			  "a step once the specimen is below %.1f °C", best_p);
-	best = -1;
-	for (double tau = 300; tau <= 7200; tau *= 2) {
-		e = fit_shape(&x, shape_hold_decay, tau, amp, ss);
-		if (e > best)
-			best = e, best_p = tau, memcpy(best_amp, amp, sizeof(amp));
-	}
+	best = best_time_constant(&x, shape_hold_decay, best_amp, ss, &best_p);
 	if (best >= 0)
 		add_shape(s, "hold_decay", best, best_p, best_amp, p->nch,
 			  "decays in the final hold with a time constant of about %.0f min",
 			  best_p / 60);
-	best = -1;
-	for (double tau = 300; tau <= 7200; tau *= 2) {
-		e = fit_shape(&x, shape_hold_growth, tau, amp, ss);
-		if (e > best)
-			best = e, best_p = tau, memcpy(best_amp, amp, sizeof(amp));
-	}
+	best = best_time_constant(&x, shape_hold_growth, best_amp, ss, &best_p);
 	if (best >= 0)
 		add_shape(s, "hold_growth", best, best_p, best_amp, p->nch,
 			  "grows through the final hold as ln(1 + t/%.0f min) at a constant "

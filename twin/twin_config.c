@@ -330,6 +330,28 @@ static int set_enabled_list(struct tw_cfg *c, const char *list, const char *what
 	return 0;
 }
 
+/* A list of effect names: sets flag[e] for each. */
+static int parse_effect_list(const struct tc_cfg_ctx *cx, const config_setting_t *s, int *flag)
+{
+	char where[512];
+
+	if (!config_setting_is_array(s) && !config_setting_is_list(s))
+		return tc_err(-EINVAL, "%s: expected a list of effect names",
+			      tc_cfg_where(cx, s, where, sizeof(where)));
+	for (int k = 0; k < config_setting_length(s); k++) {
+		const char *en = config_setting_get_string_elem(s, k);
+		int e = en ? tc_effect_index(en) : -1;
+
+		if (e < 0) {
+			if (en)
+				tc_effect_find(en);
+			return tc_err_prefix(-EINVAL, "%s", tc_cfg_where(cx, s, where, sizeof(where)));
+		}
+		flag[e] = 1;
+	}
+	return 0;
+}
+
 static int parse_effects(const struct tc_cfg_ctx *cx, const config_setting_t *tw,
 			 struct tw_cfg *c)
 {
@@ -351,44 +373,10 @@ static int parse_effects(const struct tc_cfg_ctx *cx, const config_setting_t *tw
 		const char *nm = config_setting_name(s);
 		int e;
 
-		if (strcmp(nm, "enabled") == 0) {
-			if (!config_setting_is_array(s) && !config_setting_is_list(s))
-				return tc_err(-EINVAL, "%s: expected a list of effect names",
-					      tc_cfg_where(cx, s, where, sizeof(where)));
-			for (int k = 0; k < config_setting_length(s); k++) {
-				const char *en = config_setting_get_string_elem(s, k);
-
-				e = en ? tc_effect_index(en) : -1;
-				if (e < 0) {
-					if (en)
-						tc_effect_find(en);
-					return tc_err_prefix(-EINVAL, "%s",
-							     tc_cfg_where(cx, s, where,
-									  sizeof(where)));
-				}
-				c->enabled[e] = 1;
-			}
-			continue;
-		}
-		if (strcmp(nm, "calibrate") == 0) {
-			/* the effects `tcrig diagnose` calibrates to the session it diagnoses (besides
-			 * its --effects); each must be enabled */
-			if (!config_setting_is_array(s) && !config_setting_is_list(s))
-				return tc_err(-EINVAL, "%s: expected a list of effect names",
-					      tc_cfg_where(cx, s, where, sizeof(where)));
-			for (int k = 0; k < config_setting_length(s); k++) {
-				const char *en = config_setting_get_string_elem(s, k);
-
-				e = en ? tc_effect_index(en) : -1;
-				if (e < 0) {
-					if (en)
-						tc_effect_find(en);
-					return tc_err_prefix(-EINVAL, "%s",
-							     tc_cfg_where(cx, s, where,
-									  sizeof(where)));
-				}
-				c->calibrate[e] = 1;
-			}
+		/* enabled: the twin's effects; calibrate: those `tcrig diagnose` fits to the session
+		 * it diagnoses (besides its --effects) */
+		if (strcmp(nm, "enabled") == 0 || strcmp(nm, "calibrate") == 0) {
+			TRY(parse_effect_list(cx, s, nm[0] == 'e' ? c->enabled : c->calibrate));
 			continue;
 		}
 		e = tc_effect_index(nm);
