@@ -797,7 +797,7 @@ static int calibrate(struct ctx *x, struct tc_diagnosis *d)
 		f.tr.n++;
 	}
 	logf_(x, "calibrating %d parameters of %s", f.q, d->calibrated);
-	if (!isfinite(run_fit(&f, 12)))
+	if (!isfinite(run_fit(&f, 30)))
 		return f.error < 0 ? f.error : tc_err(-EIO, "the calibration did not converge");
 	for (int e = 0; e < f.tr.n; e++) {
 		memcpy(x->cal_p[e], f.tr.p[e], sizeof(f.tr.p[e]));

@@ -98,14 +98,15 @@ class DiagnoseCase(TempDirTest):
                 units[cur][m.group(1)] = m.group(2)
         return units
 
-    def session(self, name, hidden, twin_text=None, faults=None):
+    def session(self, name, hidden, twin_text=None, final=None):
         """A simulated 9-hour session whose truth has the hidden effects (dict of params)."""
         truth = self.write(name + "-truth.conf",
                            with_effects(twin_text or self.quick_text,
                                         ["alpha_T"] + list(hidden), hidden))
         out = self.path(name + ".h5")
         run(["run", "--sim", "--speed", "max", "--truth", truth, "--no-twin", "--quiet",
-             "-o", out, "-c", self.rig], check=0, timeout=300)
+             "-o", out, "-c", self.rig] + (["--final", str(final)] if final is not None else []),
+            check=0, timeout=300)
         return out
 
     def diagnose(self, h5, *args, twin=None):
@@ -241,16 +242,18 @@ class Cases(DiagnoseCase):
     def test_the_sma13_session_without_alpha_T_points_to_alpha_T(self):
         """Simulated to match RIG.md's SMA13 free rows (the shipped alpha_T), diagnosed by a
         twin whose contraction coefficient is the constant one."""
-        h5 = self.session("sma13", {})
         plain = self.write("plain.conf", self.quick_text.replace('enabled = ["alpha_T"];',
                                                                  "enabled = [];", 1))
-        d = self.diagnose(h5, twin=plain)
-        self.assertEqual(d["twin"]["effects"], [])
-        self.assertEqual(d["candidates"][0]["effect"], "alpha_T")
-        self.assertEqual(d["missing"][:1], ["alpha_T"])
-        d2 = self.diagnose(h5, "--effects", "alpha_T", twin=plain)
-        self.assertLessEqual(d2["rmse_ue"], 1.5 * d2["noise_ue"])
-        self.assertLess(d2["rmse_ue"], 0.2 * d["rmse_ue"])
+        for final in (-20, -10):
+            with self.subTest(final=final):
+                h5 = self.session("sma13%d" % final, {}, final=final)
+                d = self.diagnose(h5, twin=plain)
+                self.assertEqual(d["twin"]["effects"], [])
+                self.assertEqual(d["candidates"][0]["effect"], "alpha_T")
+                self.assertEqual(d["missing"][:1], ["alpha_T"])
+                d2 = self.diagnose(h5, "--effects", "alpha_T", twin=plain)
+                self.assertLessEqual(d2["rmse_ue"], 1.5 * d2["noise_ue"])
+                self.assertLess(d2["rmse_ue"], 0.2 * d["rmse_ue"])
 
 
 class Command(DiagnoseCase):
