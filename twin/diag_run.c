@@ -467,6 +467,7 @@ struct fit {
 	int q;
 	int eff_of[TC_DIAG_MAX_Q], par_of[TC_DIAG_MAX_Q];
 	int calibrate; /* fitting the baseline: the effects stay enabled */
+	double gain;   /* converged when an iteration takes off less than this share of SSR */
 	double *pred;
 	int error;
 };
@@ -632,7 +633,7 @@ static double run_fit(struct fit *f, int maxiter)
 				ssr = s1;
 				accepted = 1;
 				lambda = fmax(lambda / 100, 1e-7);
-				if (gain < 1e-3)
+				if (gain < (f->gain > 0 ? f->gain : 1e-3))
 					it = maxiter; /* converged */
 			}
 		}
@@ -779,7 +780,8 @@ static void autocorrelation(struct ctx *x, struct tc_diagnosis *d)
 /* Fits the parameters of the effects given with --effects to the session. */
 static int calibrate(struct ctx *x, struct tc_diagnosis *d)
 {
-	struct fit f = {.x = x, .calibrate = 1};
+	/* the calibration is what the user gets: converged further than a candidate's refit */
+	struct fit f = {.x = x, .calibrate = 1, .gain = 1e-6};
 	int rc;
 
 	if (x->ncal == 0)
