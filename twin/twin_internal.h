@@ -27,6 +27,7 @@ struct tw_cfg {
 	double thermal_dt;   /* s */
 	double step_s;	     /* mechanics at least this often while temperatures change */
 	double max_dT;	     /* ... and whenever a zone has changed this much, °C */
+	double step_tol;     /* adaptive steps: the carried values' error, µε (0: fixed steps) */
 	double tol;	     /* equilibrium: unbalanced-force ratio */
 	int max_iter;
 	double dem_tol;	     /* the DEM composite's ratio */
@@ -84,6 +85,7 @@ struct tw_sparse {
 	int started;
 	int *iperm;
 	int simplicial; /* set before tw_sp_build: a factor that tw_sp_rank1 can modify */
+	int converted;	/* the factor was made supernodal and converted to simplicial LDLᵀ */
 };
 
 int tw_sp_init(struct tw_sparse *s);
@@ -392,6 +394,10 @@ struct tw_specimen {
 	long iterations;
 	int steps;
 	int rc;
+	/* adaptive mechanics steps: the change (°C's worth) and the time that trigger the next
+	 * step, the largest error of the values carried between steps (µε), the air at the last
+	 * two steps */
+	double dT_next, dt_next, step_err_max, air_mech[2];
 	double wall_thermal, wall_mech; /* seconds spent, for the benchmarks */
 };
 
