@@ -1400,6 +1400,9 @@ static int setup(struct ctx *x, const char *path, struct tc_diagnosis *d)
 	to.config = x->o->twin_config;
 	to.gravel = x->o->gravel;
 	to.quiet = 1;
+	/* a fit needs predictions that move smoothly with the parameters: adaptive mechanics
+	 * steps jump with them */
+	to.fixed_steps = 1;
 	rc = tc_twin_create(&x->tw, &x->cfg, &to);
 	if (rc < 0)
 		return rc;

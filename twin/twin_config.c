@@ -582,6 +582,8 @@ out:
 		}
 		if (o->threads > 0)
 			c->threads = o->threads > 2 ? 2 : o->threads;
+		if (o->fixed_steps)
+			c->step_tol = 0;
 		for (int i = 0; i < o->nset && i < 4; i++) {
 			double *a, sc, lo, hi;
 
