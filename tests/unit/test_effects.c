@@ -85,6 +85,25 @@ static void relaxation_follows_the_standard_linear_solid(void **state)
 		double sig_exact = E * eps * ((1 - g) + g * exp(-t / tau));
 		assert_near(E * (eps - ev), sig_exact, 0.01 * E * eps);
 	}
+	/* stable and exact at a held strain whatever the step: g 0.75, steps of 10 τ */
+	{
+		double st3[6] = {0}, ev3 = 0;
+		struct tc_zone_ctx z3 = z;
+
+		z3.state = st3;
+		z3.dt_s = 10 * tau;
+		p[param_index(o, "g")] = 0.75;
+		for (int s = 0; s < 50; s++) {
+			double d[6] = {0};
+
+			memset(z3.sig, 0, sizeof(z3.sig));
+			z3.sig[0] = E * (eps - ev3);
+			o->stress_update(p, &z3, d);
+			ev3 += d[0];
+		}
+		assert_near(E * (eps - ev3), 0.25 * E * eps, 1e-6 * E * eps);
+		p[param_index(o, "g")] = 0.4;
+	}
 	/* colder: slower (Arrhenius), no relaxation at g = 0 */
 	{
 		double st2[6] = {0}, d[6] = {0};

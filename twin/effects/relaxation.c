@@ -6,12 +6,17 @@
  * EFFECTS.md [9]).
  *
  * Written as an inelastic eigenstrain ε_v of the zone, so the continuum stays linear elastic
- * with modulus E: σ = E(ε − ε_th − ε_v) and dε_v/dt = (g σ/E − (1 − g) ε_v) / τ(T), which is the
- * solid's response exactly. Integrated over a step with σ held at the last solve's value
- * (exponential, unconditionally stable):
+ * with modulus E: σ = E(ε_m − ε_v), ε_m the zone's mechanical strain. The solid's Maxwell arm
+ * (stiffness gE, dashpot strain ε_d) is ε_v = g ε_d, and dε_d/dt = (ε_m − ε_d)/τ, so
  *
- *   ε_v∞ = g/(1 − g) · σ/E,   ε_v ← ε_v∞ + (ε_v − ε_v∞) · exp(−(1 − g) Δt / τ(T))
+ *   dε_v/dt = (g ε_m − ε_v) / τ(T),   integrated over a step with ε_m = σ/E + ε_v of the last
+ *   solve held:  ε_v ← g ε_m + (ε_v − g ε_m) · exp(−Δt / τ(T))
  *   τ(T) = τ_ref · a_T,       log10 a_T = E_a / (2.303 R) · (1/T − 1/T_ref)   (T in K)
+ *
+ * Exact for a zone held at its strain (the restrained beam: the stress relaxes to (1 − g) of
+ * itself, whatever the step), and under a held stress the steps converge to the creep limit
+ * ε_v = g/(1 − g) σ/E; unconditionally stable. (The form that holds σ over the step instead
+ * overshoots, and diverges for g above about ½, when steps are long against τ.)
  *
  * Where it shows: only where the beam carries stress, i.e. the composite (the free beam is
  * nearly stress-free); the restraint relaxes in the holds, roughly in log-time, faster near 0 °C
@@ -40,17 +45,16 @@ static double relaxation_time(const double *p, double T_C)
 
 static void relaxation_update(const double *p, struct tc_zone_ctx *z, double deps[6])
 {
-	double g = p[P_G], tau, decay;
+	double g = p[P_G], decay;
 
 	if (g <= 0 || z->dt_s <= 0 || !(z->E_Pa > 0)) {
 		for (int i = 0; i < 6; i++)
 			deps[i] = 0;
 		return;
 	}
-	tau = relaxation_time(p, z->T_C);
-	decay = exp(-(1.0 - g) * z->dt_s / tau);
+	decay = exp(-z->dt_s / relaxation_time(p, z->T_C));
 	for (int i = 0; i < 6; i++) {
-		double inf = g / (1.0 - g) * z->sig[i] / z->E_Pa;
+		double inf = g * (z->sig[i] / z->E_Pa + z->state[i]);
 		double next = inf + (z->state[i] - inf) * decay;
 
 		deps[i] = next - z->state[i];
