@@ -125,6 +125,7 @@ struct calib {
 	const struct tc_config *rig;
 	const struct tc_twin_opts *o;
 	struct tc_calib_result *res;
+	const char *gravel; /* the gravel model it runs (NULL: the twin's) */
 	FILE *log;
 	double alpha[3][2], R[3];
 	int runs;
@@ -192,7 +193,7 @@ static int calib_f(const gsl_vector *x, void *data, gsl_vector *f)
 		/* bounded: v = lo + (hi - lo) (1 + sin x) / 2 */
 		v[i] = lo + (hi - lo) * (1 + sin(gsl_vector_get(x, (size_t)i))) / 2;
 	}
-	rc = run_three(cb, v, NULL, alpha, R);
+	rc = run_three(cb, v, cb->gravel, alpha, R);
 	if (rc < 0)
 		return GSL_EBADFUNC;
 	for (int k = 0; k < 3; k++) {
@@ -219,7 +220,7 @@ int tc_twin_calibrate(const struct tc_config *rig, const struct tc_twin_opts *o,
 {
 	const struct tc_reference_alpha *r = &rig->mixture.ref;
 	struct tw_cfg c;
-	struct calib cb = {rig, o, res, log, {{0}}, {0}, 0};
+	struct calib cb = {rig, o, res, NULL, log, {{0}}, {0}, 0};
 	double w0 = tc_wall_now(), v[3];
 	int rc = tw_cfg_load(&c, rig, o);
 
@@ -234,6 +235,13 @@ int tc_twin_calibrate(const struct tc_config *rig, const struct tc_twin_opts *o,
 				      rig->mixture.name);
 	if (c.ncal == 0)
 		return tc_err(-EINVAL, "%s: twin.calibration.params names no parameter", c.path);
+	/* --gravel, else twin.calibration.gravel, else the twin's model */
+	cb.gravel = o && o->gravel ? o->gravel
+				   : c.cal_gravel >= 0 ? tc_gravel_name((enum tc_gravel_model)c.cal_gravel)
+						       : NULL;
+	if (log)
+		fprintf(log, "tcrig: twin: calibrating with gravel %s\n",
+			cb.gravel ? cb.gravel : tc_gravel_name(c.gravel));
 	res->nparam = c.ncal;
 	for (int i = 0; i < c.ncal; i++) {
 		double *a, sc;
@@ -276,7 +284,7 @@ int tc_twin_calibrate(const struct tc_config *rig, const struct tc_twin_opts *o,
 			return tc_err(-EDOM, "--calibrate: the fit failed (%s)", gsl_strerror(rc));
 	}
 	/* the final point, and the thermal part of R */
-	rc = run_three(&cb, res->value, NULL, cb.alpha, cb.R);
+	rc = run_three(&cb, res->value, cb.gravel, cb.alpha, cb.R);
 	if (rc < 0)
 		return rc;
 	for (int k = 0; k < 3; k++) {
@@ -297,6 +305,22 @@ int tc_twin_calibrate(const struct tc_config *rig, const struct tc_twin_opts *o,
 	res->runs = cb.runs;
 	res->wall_s = tc_wall_now() - w0;
 	return 0;
+}
+
+/* What the fitted values leave, as comments under the block: α's error at each gauge and R,
+ * per interval. */
+static void calibration_residuals(FILE *f, const struct tc_calib_result *res)
+{
+	static const char *const intervals[] = {"0", "-10", "-20"};
+
+	fprintf(f, "  # at these values, against RIG.md's SMA13 composite rows:\n");
+	for (int k = 0; k < 3; k++) {
+		double e1 = 100 * (res->alpha_model[2 * k] / res->alpha_meas[2 * k] - 1);
+		double e3 = 100 * (res->alpha_model[2 * k + 1] / res->alpha_meas[2 * k + 1] - 1);
+
+		fprintf(f, "  #   10→%s °C: α 1/5 %+.1f %%, 3/5 %+.1f %%, R %.3f (RIG.md %.2f)\n",
+			intervals[k], e1, e3, res->R_model[k], res->R_meas[k]);
+	}
 }
 
 int tc_twin_calibration_write(const char *path, const struct tc_calib_result *res)
@@ -346,6 +370,7 @@ int tc_twin_calibration_write(const char *path, const struct tc_calib_result *re
 		fprintf(f, "    %s = %.6g;\n", name, res->value[i]);
 	}
 	fprintf(f, "  };\n");
+	calibration_residuals(f, res);
 	fputs(e, f);
 	if (fclose(f) != 0 || rename(tmp, path) < 0)
 		rc = tc_err(-EIO, "%s: cannot write", path);

@@ -171,7 +171,7 @@ static int parse_interlayer(const struct tc_cfg_ctx *cx, const config_setting_t 
 	static const char *const known[] = {"modulus_MPa", "pb_modulus_MPa", "pb_kn_ks",
 					    "pb_tensile_MPa", "pb_shear_MPa", "friction",
 					    "density_kg_m3", "porosity", "thickness_mm", "coverage",
-					    NULL};
+					    "penetration_mm", "crust_modulus_MPa", "crust_nu", NULL};
 	config_setting_t empty;
 	double v;
 
@@ -197,6 +197,14 @@ static int parse_interlayer(const struct tc_cfg_ctx *cx, const config_setting_t 
 	TRY(tc_cfg_number(cx, g, "thickness_mm", 0, 1.0, 0.01, 20, "mm", &v));
 	c->il_thickness = v / 1000;
 	TRY(tc_cfg_number(cx, g, "coverage", 0, 1.0, 0.01, 1, "", &c->il_coverage));
+	TRY(tc_cfg_number(cx, g, "penetration_mm", 0, 0, 0, 10, "mm", &v));
+	c->crust_h = v / 1000;
+	/* the crust is gravel cemented by the coat's residue: by default the coat's own moduli
+	 * (contact and parallel bond) in parallel, as in the interlayer's springs */
+	TRY(tc_cfg_number(cx, g, "crust_modulus_MPa", 0, (c->il_modulus + c->pb_modulus) / 1e6,
+			  280, 2000, "MPa", &v));
+	c->crust_E = v * 1e6;
+	TRY(tc_cfg_number(cx, g, "crust_nu", 0, 0.35, 0, 0.49, "", &c->crust_nu));
 	return 0;
 }
 
@@ -213,6 +221,11 @@ int tw_cfg_param(struct tw_cfg *c, const char *name, double **addr, double *scal
 		{"interlayer.thickness_mm", &c->il_thickness, 1e-3, 0.05, 10},
 		{"interlayer.pb_modulus_MPa", &c->pb_modulus, 1e6, 1, 1e5},
 		{"interlayer.coverage", &c->il_coverage, 1, 0.02, 1},
+		/* RIG.md: the coat is sprayed ±1 cm over the contact area */
+		{"interlayer.penetration_mm", &c->crust_h, 1e-3, 0, 10},
+		/* from unbound (the gravel's 280 MPa) to a lean bitumen-bound macadam at low
+		 * temperature (README: the bound crust) */
+		{"interlayer.crust_modulus_MPa", &c->crust_E, 1e6, 280, 2000},
 		{"mould.wall_friction", &c->wall_friction, 1, 0, 2},
 		{"dem.friction", &c->friction, 1, 0.01, 2},
 	};
@@ -227,24 +240,28 @@ int tw_cfg_param(struct tw_cfg *c, const char *name, double **addr, double *scal
 		}
 	return tc_err(-EINVAL, "no calibration parameter \"%s\" (known: dem.contact_modulus_MPa, "
 			       "interlayer.thickness_mm, interlayer.pb_modulus_MPa, "
-			       "interlayer.coverage, mould.wall_friction, dem.friction)",
+			       "interlayer.coverage, interlayer.penetration_mm, "
+			       "interlayer.crust_modulus_MPa, mould.wall_friction, dem.friction)",
 		      name);
 }
 
 static int parse_calibration(const struct tc_cfg_ctx *cx, const config_setting_t *tw,
 			     struct tw_cfg *c)
 {
-	static const char *const known[] = {"params", NULL};
+	static const char *const known[] = {"params", "gravel", NULL};
 	int rc;
 	const config_setting_t *g = group(cx, tw, "calibration", &rc), *cal;
 	char where[512];
 
 	TRY(rc);
 	c->ncal = 0;
+	c->cal_gravel = -1;
 	if (g) {
 		const config_setting_t *l;
 
 		TRY(tc_cfg_only(cx, g, known));
+		if (config_setting_get_member(g, "gravel"))
+			TRY(tc_cfg_choice(cx, g, "gravel", 1, "dem", gravel_names, &c->cal_gravel));
 		l = config_setting_get_member(g, "params");
 		if (l) {
 			int n = config_setting_length(l);

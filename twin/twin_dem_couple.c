@@ -39,7 +39,8 @@ enum ctype { C_PAIR, C_WALL, C_BOND, C_FACE };
 
 struct cont {
 	unsigned char type;
-	unsigned char bonded; /* C_BOND: 1 until it breaks */
+	unsigned char bonded; /* C_BOND, or a pair in the bound crust: 1 until it breaks */
+	unsigned char pb;     /* a pair bonded in the crust when the layer was built */
 	unsigned char open;   /* last state: no normal force */
 	unsigned char slip;   /* last state: sliding */
 	int i, j;	      /* particles; C_WALL: j = wall; C_BOND/C_FACE: j = face */
@@ -49,6 +50,7 @@ struct cont {
 	double fn0, gap0;     /* at rest: normal force, gap (negative overlap) */
 	double ft0[3];	      /* at rest */
 	double area;	      /* bond area */
+	double kbn, kbs;      /* a crust pair's parallel bond, in kn and ks while it holds */
 	int node[4];
 	double N[4];
 	/* committed at the end of the last increment */
@@ -61,7 +63,7 @@ struct tw_demc {
 	struct tw_specimen *sp;
 	struct tw_fd fd;	/* the beam (whole, no factor of its own) */
 	struct tw_packing pk;
-	int np, nc, nb;
+	int np, nc, nb, npb; /* particles, contacts, bonds to the beam, bonded crust pairs */
 	struct cont *c;
 	double *x, *r;		/* particle centres (shifted so the layer's top is at Hg), radii */
 	double z0;		/* the mould's bottom */
@@ -143,7 +145,7 @@ static void contact_force(struct tw_demc *d, struct cont *c, const double delta[
 
 	for (int k = 0; k < 3; k++)
 		s[k] = delta[k] - dn * c->n[k];
-	if (c->type == C_BOND && c->bonded) {
+	if (c->bonded) {
 		fn = c->fn0 - c->kn * dn; /* tension allowed */
 		for (int k = 0; k < 3; k++)
 			ft[k] = c->ft0[k] - c->ks * s[k];
@@ -214,7 +216,7 @@ static double contact_forces(struct tw_demc *d, const double *u, double *out)
 		for (int a = 0; a < m; a++)
 			if (dof[a] >= 0)
 				out[dof[a]] += B[0][a] * F[0] + B[1][a] * F[1] + B[2][a] * F[2];
-		if (c->fn > 0 || c->type == C_BOND) {
+		if (c->fn > 0 || c->type == C_BOND || c->bonded) {
 			sum += fabs(c->fn);
 			nsum++;
 		}
@@ -249,7 +251,7 @@ static int assemble(struct tw_demc *d, int tangent)
 		int dof[18], m;
 		double B[3][18], C[3][3], CB[3][18], kn = c->kn, ks = c->ks;
 
-		if (tangent && c->type != C_BOND) {
+		if (tangent && c->type != C_BOND && !c->bonded) {
 			if (c->open)
 				kn = ks = 1e-9 * c->kn;
 			else if (c->slip)
@@ -258,7 +260,7 @@ static int assemble(struct tw_demc *d, int tangent)
 		/* a near pair (a gap at rest) is in the iteration matrix at part of its
 		 * stiffness: enough that a particle held only by it does not run away, little
 		 * enough that a particle free to move is not held back (the residual is exact) */
-		if (c->type != C_BOND && c->fn0 <= 0 && !tangent)
+		if (c->type != C_BOND && !c->bonded && c->fn0 <= 0 && !tangent)
 			kn *= NEAR_K, ks *= NEAR_K;
 		if (c->type == C_BOND && !c->bonded)
 			kn = ks = 1e-9 * c->kn;
@@ -321,6 +323,29 @@ static int assemble(struct tw_demc *d, int tangent)
 }
 
 static double residual(struct tw_demc *d, const double *u, double *R);
+
+/* The bound crust (interlayer.penetration_mm): the tack coat fills the voids of the gravel's
+ * top and cements the contacts it reaches. A pair in contact at rest whose contact point lies
+ * within the penetration of the layer's top gets a parallel bond of the crust's modulus
+ * (PFC's deformability method: kn = E π r̄² / (r1 + r2), r̄ the smaller radius; ks = kn over
+ * the bond's kn/ks) in parallel with its linear contact, and the parallel bond's strengths over
+ * π r̄². top: the layer's top in the packing's coordinates. */
+static void crust_bond(struct tw_demc *d, struct cont *c, const struct tw_pcontact *q,
+		       const struct tw_cfg *cf, double top)
+{
+	double ri = d->r[q->i], rj = d->r[q->j], rb = ri < rj ? ri : rj;
+	double zc = d->pk.x[3 * q->i + 2] + ri * c->n[2];
+
+	if (cf->crust_h <= 0 || q->fn <= 0 || top - zc > cf->crust_h)
+		return;
+	c->kbn = cf->crust_E * M_PI * rb * rb / (ri + rj);
+	c->kbs = c->kbn / cf->pb_kn_ks;
+	c->kn += c->kbn;
+	c->ks += c->kbs;
+	c->area = M_PI * rb * rb;
+	c->pb = c->bonded = 1;
+	d->npb++;
+}
 
 /* ---- building ------------------------------------------------------------------------------ */
 
@@ -494,6 +519,7 @@ int tw_demc_create(struct tw_demc **out, struct tw_specimen *sp)
 			c->ai = d->r[q->i];
 			c->aj = d->r[q->j];
 			tw_dem_contact_k(&probe, d->r[q->i], d->r[q->j], &c->kn, &c->ks);
+			crust_bond(d, c, q, cf, sp->Hg - shift);
 		} else {
 			int w = -(q->j + 1);
 			c->type = C_WALL;
@@ -566,8 +592,8 @@ int tw_demc_create(struct tw_demc **out, struct tw_specimen *sp)
 	}
 	if (!cf->quiet)
 		tc_info("twin: DEM composite: %d particles, %d contacts, %d bonds to the beam, "
-			"%d unknowns",
-			d->np, d->nc, d->nb, d->ndof);
+			"%d bonded pairs in the crust, %d unknowns",
+			d->np, d->nc, d->nb, d->npb, d->ndof);
 	rc = assemble(d, 0);
 	if (rc < 0) {
 		tw_demc_destroy(d);
@@ -587,7 +613,11 @@ void tw_demc_reset(struct tw_demc *d)
 		struct cont *c = &d->c[k];
 		memcpy(c->ftc, c->ft0, sizeof(c->ftc));
 		memset(c->sc, 0, sizeof(c->sc));
-		if (c->type == C_BOND)
+		if (c->pb && !c->bonded) {
+			c->kn += c->kbn;
+			c->ks += c->kbs;
+		}
+		if (c->type == C_BOND || c->pb)
 			c->bonded = 1;
 	}
 	d->broken = 0;
@@ -727,7 +757,7 @@ int tw_demc_solve(struct tw_demc *d, double t, double dt)
 	for (int k = 0; k < d->nc; k++) {
 		struct cont *c = &d->c[k];
 
-		if (c->type == C_BOND && c->bonded) {
+		if (c->bonded) {
 			double ft = sqrt(c->ft[0] * c->ft[0] + c->ft[1] * c->ft[1] +
 					 c->ft[2] * c->ft[2]);
 			double sn = -c->fn / c->area, ss = ft / c->area;
@@ -735,6 +765,18 @@ int tw_demc_solve(struct tw_demc *d, double t, double dt)
 				d->max_bond_stress = sn;
 			if (ss > d->max_bond_stress)
 				d->max_bond_stress = ss;
+			if (c->pb && (sn > cf->pb_sn || ss > cf->pb_ss)) {
+				/* a crust pair's bond breaks: its contact is left, as it was */
+				c->bonded = 0;
+				c->kn -= c->kbn;
+				c->ks -= c->kbs;
+				for (int a = 0; a < 3; a++) {
+					c->ftc[a] = c->ft0[a] - c->ks * c->s[a];
+					c->sc[a] = c->s[a];
+				}
+				d->broken++;
+				continue;
+			}
 			if (sn > cf->pb_sn || ss > cf->pb_ss) {
 				c->bonded = 0; /* broken: a frictional contact from now on */
 				c->fn0 = c->fn > 0 ? c->fn : 0;

@@ -81,7 +81,7 @@ int tw_fd_build(struct tw_fd *fd, const struct tw_fd_params *p)
 	double ox = p->quarter ? p->L / 2 : 0, oy = p->quarter ? p->W / 2 : 0;
 	double hp = p->hxy > 0 ? p->hxy : p->h;
 	int nx = count_div(Lx, hp, "the length"), ny = count_div(Wy, hp, "the width");
-	int nz = count_div(p->H, p->h, "the height"), nzg = 0;
+	int nz = count_div(p->H, p->h, "the height"), nzg = 0, crust_full = 0, crust_part = 0;
 	struct tw_trip tr = {0};
 	int rc = 0;
 
@@ -103,6 +103,20 @@ int tw_fd_build(struct tw_fd *fd, const struct tw_fd_params *p)
 	tw_elastic_init(&fd->el[0], p->E_a, p->nu_a, fd->h[0], fd->h[1], fd->h[2]);
 	if (p->gravel_block)
 		tw_elastic_init(&fd->el[1], p->E_g, p->nu_g, fd->h[0], fd->h[1], p->Hg / nzg);
+	/* the bound crust: the gravel's top layers of zones that the tack coat reaches (material
+	 * 2), and the layer it ends in at the modulus of the bound fraction of it (3, Voigt) */
+	if (p->gravel_block && p->crust_h > 0) {
+		double hz = p->Hg / nzg, s = p->crust_h / hz, f;
+
+		if (s > nzg)
+			s = nzg;
+		crust_full = (int)floor(s);
+		f = s - crust_full;
+		tw_elastic_init(&fd->el[2], p->E_c, p->nu_c, fd->h[0], fd->h[1], hz);
+		tw_elastic_init(&fd->el[3], p->E_g + f * (p->E_c - p->E_g),
+				p->nu_g + f * (p->nu_c - p->nu_g), fd->h[0], fd->h[1], hz);
+		crust_part = f > 0 && crust_full < nzg;
+	}
 
 	fd->zn = calloc((size_t)fd->nzone, sizeof(*fd->zn));
 	fd->zmat = calloc((size_t)fd->nzone, 1);
@@ -133,6 +147,11 @@ int tw_fd_build(struct tw_fd *fd, const struct tw_fd_params *p)
 						fd->zn[z][c] = bnode(fd, b, i + (c & 1),
 								     j + ((c >> 1) & 1), k + (c >> 2));
 					fd->zmat[z] = (unsigned char)B->mat;
+					if (b == 1 && B->nz - 1 - k < crust_full)
+						fd->zmat[z] = 2;
+					else if (b == 1 && B->nz - 1 - k == crust_full &&
+						 crust_part)
+						fd->zmat[z] = 3;
 					fd->zc[3 * z] = B->origin[0] + (i + 0.5) * fd->h[0];
 					fd->zc[3 * z + 1] = B->origin[1] + (j + 0.5) * fd->h[1];
 					fd->zc[3 * z + 2] = B->origin[2] + (k + 0.5) * hz;

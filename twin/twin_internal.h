@@ -52,6 +52,8 @@ struct tw_cfg {
 	double il_thickness;	/* m: how deep the tack coat reaches into the gravel surface */
 	double il_modulus, pb_modulus, pb_kn_ks, pb_sn, pb_ss, il_friction; /* Pa, Pa, -, Pa, Pa */
 	double il_coverage;	/* fraction of the contact area the tack coat covers */
+	double crust_h;		/* m: depth of the gravel the tack coat binds into a crust (0: none) */
+	double crust_E, crust_nu; /* Pa, -: the bound crust's modulus and Poisson's ratio */
 	/* continuum gravel */
 	double g_E, g_nu, g_phi, g_c, g_t; /* Pa, -, rad, Pa, Pa */
 	/* effects */
@@ -60,6 +62,7 @@ struct tw_cfg {
 	/* calibration */
 	int ncal;
 	char cal[3][48];
+	int cal_gravel;		/* the gravel model the calibration runs (enum), -1: the model's */
 	char cache_dir[TC_PATH_LEN];
 	int quiet;
 };
@@ -205,7 +208,7 @@ struct tw_fd {
 	unsigned char *zmat;
 	double *zc;	/* zone centres, 3 per zone (full-specimen coordinates) */
 	double *zdepth; /* asphalt zones: depth fraction of the centre from the top; else NaN */
-	struct tw_elastic el[2];
+	struct tw_elastic el[4]; /* 0 asphalt, 1 gravel, 2 bound crust, 3 the layer it ends in */
 	int *eq, neq;
 	int nspr;
 	struct tw_spring *spr;
@@ -234,6 +237,7 @@ struct tw_fd_params {
 	double E_a, nu_a, rho_a;  /* asphalt */
 	double E_g, nu_g, rho_g;  /* continuum gravel (bulk density) */
 	double kn_area, ks_area;  /* interlayer stiffness per area, Pa/m (continuum composite) */
+	double crust_h, E_c, nu_c; /* the bound crust on top of the gravel: depth (m), E, ν */
 	int gravel_block;	  /* 1: a continuum gravel block under the beam */
 	int no_factor;		  /* assemble only (the DEM composite solves the whole system) */
 };

@@ -159,6 +159,9 @@ int tw_mech_create(struct tw_specimen *sp)
 	/* the coarse-grained interlayer: contact and bond moduli in parallel over its thickness */
 	p.kn_area = c->il_coverage * (c->il_modulus + c->pb_modulus) / c->il_thickness;
 	p.ks_area = p.kn_area / c->pb_kn_ks;
+	p.crust_h = c->crust_h;
+	p.E_c = c->crust_E;
+	p.nu_c = c->crust_nu;
 	if (sp->kind == TW_COMPOSITE && c->gravel == TC_GRAVEL_DEM) {
 		rc = tw_demc_create(&me->dem, sp);
 		if (rc < 0) {

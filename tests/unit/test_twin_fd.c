@@ -2,7 +2,9 @@
  * test_twin_fd.c - the finite-difference continuum against closed forms: a free beam cooled
  * uniformly reads ε = α ΔT exactly at its gauges; a beam with an eigenstrain linear in depth
  * bends into a plane section and reads it exactly (the incompatible modes: no locking); an
- * elastic bar pulled at its end stretches by F L / (E A) and contracts laterally by ν.
+ * elastic bar pulled at its end stretches by F L / (E A) and contracts laterally by ν; the
+ * bound crust on a continuum gravel takes its modulus in the layers it covers and the bound
+ * fraction's in the layer it ends in, and restrains a cooled beam more, continuously in its depth.
  */
 #include <setjmp.h>
 #include <stdarg.h>
@@ -121,12 +123,77 @@ static void elastic_bar_stretches_by_FL_over_EA(void **state)
 	tw_fd_free(&fd);
 }
 
+/* A quarter composite (beam on a continuum gravel in its mould), weightless, 10 mm zones, the
+ * bound crust crust_h deep at E_c; returns the mean restraint of the beam's two gauges under a
+ * uniform eigenstrain e0 in the beam (1 - ε/e0). */
+static double composite_restraint(struct tw_fd *fd, double crust_h, double E_c, int keep)
+{
+	struct tw_fd_params p = {0};
+	const double e0 = -1e-3;
+	double r;
+
+	p.quarter = 1;
+	p.L = 0.26, p.W = 0.10, p.H = 0.05, p.Hg = 0.05, p.h = 0.01;
+	p.E_a = 7.5e9, p.nu_a = 0.25;
+	p.E_g = 280e6, p.nu_g = 0.35;
+	p.gravel_block = 1;
+	p.kn_area = 550e6 / 1e-3, p.ks_area = p.kn_area;
+	p.crust_h = crust_h, p.E_c = E_c, p.nu_c = 0.35;
+	assert_int_equal(tw_fd_build(fd, &p), 0);
+	for (int z = 0; z < fd->nzone; z++)
+		fd->eps[z] = fd->zmat[z] == 0 ? e0 : 0;
+	assert_true(tw_fd_solve(fd, 1e-9, 200) > 0);
+	r = 1 - (gauge(fd, 0.04, fd->Hg + 0.04) + gauge(fd, 0.04, fd->Hg + 0.02)) / (2 * e0);
+	if (!keep)
+		tw_fd_free(fd);
+	return r;
+}
+
+static void bound_crust_stiffens_the_gravel_top_continuously(void **state)
+{
+	struct tw_fd fd;
+	double r0, r_same, r10, r_below, r_above;
+	int n[4] = {0};
+
+	(void)state;
+	/* 15 mm on 10 mm layers: the top layer bound, the next half bound */
+	composite_restraint(&fd, 0.015, 2000e6, 1);
+	for (int z = 0; z < fd.nzone; z++)
+		n[fd.zmat[z]]++;
+	assert_int_equal(n[2], fd.blk[1].nx * fd.blk[1].ny);
+	assert_int_equal(n[3], fd.blk[1].nx * fd.blk[1].ny);
+	assert_int_equal(n[1], fd.blk[1].nx * fd.blk[1].ny * (fd.blk[1].nz - 2));
+	assert_near(fd.el[2].E, 2000e6, 1e-6);
+	assert_near(fd.el[3].E, 280e6 + 0.5 * (2000e6 - 280e6), 1e-6);
+	for (int z = 0; z < fd.nzone; z++)
+		if (fd.zmat[z] >= 2) /* the crust is gravel's: above the interface's gravel only */
+			assert_true(fd.zc[3 * z + 2] > fd.Hg - 0.02 && fd.zc[3 * z + 2] < fd.Hg);
+	tw_fd_free(&fd);
+
+	r0 = composite_restraint(&fd, 0, 0, 0);
+	r_same = composite_restraint(&fd, 0.02, 280e6, 0);
+	r10 = composite_restraint(&fd, 0.01, 2000e6, 0);
+	r_below = composite_restraint(&fd, 0.00999, 2000e6, 0);
+	r_above = composite_restraint(&fd, 0.01001, 2000e6, 0);
+	/* a crust as stiff as the gravel is no crust */
+	assert_near(r_same, r0, 1e-9);
+	/* a stiffer crust restrains more: a few % of the beam's stretch here */
+	assert_true(r0 > 0.005 && r0 < 0.2);
+	assert_true(r10 > r0 * 1.05);
+	/* and continuously across the zone boundary (what the calibration's derivatives need):
+	 * ±0.01 mm moves it by well under 1 % of what the 10 mm do (a whole zone layer switching
+	 * at once would move it by about half) */
+	assert_near(r_below, r10, 5e-3 * (r10 - r0));
+	assert_near(r_above, r10, 5e-3 * (r10 - r0));
+}
+
 int main(void)
 {
 	const struct CMUnitTest tests[] = {
 		cmocka_unit_test(free_beam_uniform_cooling_reads_alpha_dT),
 		cmocka_unit_test(linear_eigenstrain_bends_into_a_plane_section),
 		cmocka_unit_test(elastic_bar_stretches_by_FL_over_EA),
+		cmocka_unit_test(bound_crust_stiffens_the_gravel_top_continuously),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
 }
