@@ -51,6 +51,7 @@ struct cont {
 	double ft0[3];	      /* at rest */
 	double area;	      /* bond area */
 	double kbn, kbs;      /* a crust pair's parallel bond, in kn and ks while it holds */
+	double kn0, ks0, smax; /* C_BOND: intact stiffnesses, largest slip (interlayer hooks) */
 	int node[4];
 	double N[4];
 	/* committed at the end of the last increment */
@@ -556,6 +557,8 @@ int tw_demc_create(struct tw_demc **out, struct tw_specimen *sp)
 			c->bonded = 1;
 			c->kn = bond_kn(Eil, R, g, cf->il_thickness, cf->il_coverage);
 			c->ks = c->kn / cf->pb_kn_ks;
+			c->kn0 = c->kn;
+			c->ks0 = c->ks;
 			c->area = cf->il_coverage * 2 * M_PI * R * (cf->il_thickness - g);
 			d->nb++;
 		} else {
@@ -617,8 +620,14 @@ void tw_demc_reset(struct tw_demc *d)
 			c->kn += c->kbn;
 			c->ks += c->kbs;
 		}
-		if (c->type == C_BOND || c->pb)
+		if (c->pb)
 			c->bonded = 1;
+		if (c->type == C_BOND) {
+			c->bonded = 1;
+			c->kn = c->kn0;
+			c->ks = c->ks0;
+			c->smax = 0;
+		}
 	}
 	d->broken = 0;
 	d->max_bond_stress = 0;
@@ -761,6 +770,20 @@ int tw_demc_solve(struct tw_demc *d, double t, double dt)
 			double ft = sqrt(c->ft[0] * c->ft[0] + c->ft[1] * c->ft[1] +
 					 c->ft[2] * c->ft[2]);
 			double sn = -c->fn / c->area, ss = ft / c->area;
+			struct tc_bond_ctx b = {0};
+
+			b.shear_disp_m = sqrt(c->s[0] * c->s[0] + c->s[1] * c->s[1] +
+					      c->s[2] * c->s[2]);
+			c->smax = b.max_shear_m = fmax(c->smax, b.shear_disp_m);
+			b.T_C = d->sp->model->T0;
+			/* the interlayer hooks act on the bonds to the beam, not on the crust's */
+			if (c->type == C_BOND && tw_interlayer_scale(d->sp->model, &b)) {
+				/* the hooks' stiffness from the next increment, strength now */
+				c->kn = c->kn0 * b.kn_scale;
+				c->ks = c->ks0 * b.ks_scale;
+				sn /= b.strength_scale > 0 ? b.strength_scale : 1e-30;
+				ss /= b.strength_scale > 0 ? b.strength_scale : 1e-30;
+			}
 			if (sn > d->max_bond_stress)
 				d->max_bond_stress = sn;
 			if (ss > d->max_bond_stress)
