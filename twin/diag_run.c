@@ -909,9 +909,12 @@ static int candidates(struct ctx *x, struct tc_diagnosis *d)
 		for (int b = 0; b < n; b++) {
 			if (a == b || fabs(cosine(shape[a], shape[b], m)) < CONFOUND_COS)
 				continue;
+			char name[sizeof(d->cand[b].effect)];
+
+			memcpy(name, d->cand[b].effect, sizeof(name));
 			len += (size_t)snprintf(d->cand[a].confounded_with + len,
 						sizeof(d->cand[a].confounded_with) - len, "%s%s",
-						len ? ", " : "", d->cand[b].effect);
+						len ? ", " : "", name);
 			if (len >= sizeof(d->cand[a].confounded_with))
 				break;
 		}
