@@ -13,6 +13,8 @@
  *    face (contact and bond moduli in parallel, over the local thickness of the coat, which is at
  *    least one small sphere), its strength the parallel bond's over the bonded area. A broken
  *    bond leaves a frictional contact (interlayer.friction).
+ *  - Bound crust (interlayer.penetration_mm): the contacts within that depth of the layer's top
+ *    carry a parallel bond of the crust's modulus beside their linear contact (crust_bond).
  *  - Gravel: linear contacts (kn = E* π r̄²/(r1 + r2), ks = kn/κ, friction), the mould's rigid
  *    bottom and side walls with friction; the packing's own contact forces are its state of
  *    stress at rest, kept.
