@@ -313,6 +313,15 @@ static void calibration_residuals(FILE *f, const struct tc_calib_result *res)
 {
 	static const char *const intervals[] = {"0", "-10", "-20"};
 
+	for (int i = 0; i < res->nparam; i++) {
+		double span = res->hi[i] - res->lo[i];
+
+		/* the fit would go further than the parameter's physical range lets it */
+		if (res->value[i] > res->hi[i] - 0.03 * span)
+			fprintf(f, "  # %s ends at its upper bound (%g)\n", res->name[i], res->hi[i]);
+		else if (res->value[i] < res->lo[i] + 0.03 * span)
+			fprintf(f, "  # %s ends at its lower bound (%g)\n", res->name[i], res->lo[i]);
+	}
 	fprintf(f, "  # at these values, against RIG.md's SMA13 composite rows:\n");
 	for (int k = 0; k < 3; k++) {
 		double e1 = 100 * (res->alpha_model[2 * k] / res->alpha_meas[2 * k] - 1);

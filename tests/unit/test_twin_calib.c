@@ -65,7 +65,9 @@ static void calibrated_block_is_rewritten_and_read_back(void **state)
 	snprintf(res.name[0], sizeof(res.name[0]), "interlayer.penetration_mm");
 	snprintf(res.name[1], sizeof(res.name[1]), "interlayer.crust_modulus_MPa");
 	res.value[0] = 7.25;
-	res.value[1] = 1234.5;
+	res.value[1] = 1990;
+	res.lo[0] = 0, res.hi[0] = 10;
+	res.lo[1] = 280, res.hi[1] = 2000;
 	for (int k = 0; k < 3; k++) {
 		res.alpha_meas[2 * k] = 30, res.alpha_model[2 * k] = 33;
 		res.alpha_meas[2 * k + 1] = 30, res.alpha_model[2 * k + 1] = 27;
@@ -80,7 +82,10 @@ static void calibrated_block_is_rewritten_and_read_back(void **state)
 	assert_string_equal(strstr(after, "  # --- end calibrated ---"),
 			    strstr(before, "  # --- end calibrated ---"));
 	assert_non_null(strstr(after, "    interlayer_penetration_mm = 7.25;\n"));
-	assert_non_null(strstr(after, "    interlayer_crust_modulus_MPa = 1234.5;\n"));
+	assert_non_null(strstr(after, "    interlayer_crust_modulus_MPa = 1990;\n"));
+	/* a parameter the fit pushed against its bound says so; one inside does not */
+	assert_non_null(strstr(after, "  # interlayer.crust_modulus_MPa ends at its upper bound (2000)\n"));
+	assert_null(strstr(after, "penetration_mm ends at"));
 	/* the residuals at the fitted values go with them, as comments */
 	assert_non_null(strstr(after, "10→0 °C: α 1/5 +10.0 %, 3/5 -10.0 %, R 0.050 (RIG.md 0.12)"));
 
@@ -89,7 +94,7 @@ static void calibrated_block_is_rewritten_and_read_back(void **state)
 	o.config = conf;
 	assert_int_equal(tw_cfg_load(&c, &rig, &o), 0);
 	assert_near(c.crust_h, 7.25e-3, 1e-12);
-	assert_near(c.crust_E, 1234.5e6, 1e-3);
+	assert_near(c.crust_E, 1990e6, 1e-3);
 	assert_int_equal(c.cal_gravel, TC_GRAVEL_LINEAR);
 	assert_int_equal(c.ncal, 2);
 	assert_string_equal(c.cal[0], "interlayer.penetration_mm");
