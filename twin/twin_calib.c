@@ -181,6 +181,25 @@ static int run_three(struct calib *cb, const double *v, const char *gravel, doub
 	return 0;
 }
 
+/* The fit runs on unbounded x; a parameter is v = lo + (hi − lo) / (1 + e^−x), monotone (a
+ * periodic map such as lo + (hi − lo)(1 + sin x)/2 lets the fit wrap past a bound and back,
+ * which it did with the optimum at a bound) and never beyond its physical range. */
+static double bounded(double x, double lo, double hi)
+{
+	return lo + (hi - lo) / (1 + exp(-x));
+}
+
+static double unbounded(double v, double lo, double hi)
+{
+	double f = (v - lo) / (hi - lo);
+
+	if (f < 1e-3)
+		f = 1e-3;
+	if (f > 1 - 1e-3)
+		f = 1 - 1e-3;
+	return log(f / (1 - f));
+}
+
 static int calib_f(const gsl_vector *x, void *data, gsl_vector *f)
 {
 	struct calib *cb = data;
@@ -190,8 +209,7 @@ static int calib_f(const gsl_vector *x, void *data, gsl_vector *f)
 
 	for (int i = 0; i < cb->res->nparam; i++) {
 		double lo = cb->res->lo[i], hi = cb->res->hi[i];
-		/* bounded: v = lo + (hi - lo) (1 + sin x) / 2 */
-		v[i] = lo + (hi - lo) * (1 + sin(gsl_vector_get(x, (size_t)i))) / 2;
+		v[i] = bounded(gsl_vector_get(x, (size_t)i), lo, hi);
 	}
 	rc = run_three(cb, v, cb->gravel, alpha, R);
 	if (rc < 0)
@@ -264,19 +282,13 @@ int tc_twin_calibrate(const struct tc_config *rig, const struct tc_twin_opts *o,
 		fdf.params = &cb;
 		fp.h_df = 1e-2; /* finite differences on the bounded parameters */
 		w = gsl_multifit_nlinear_alloc(T, &fp, 9, (size_t)res->nparam);
-		for (int i = 0; i < res->nparam; i++) {
-			double s = 2 * (v[i] - res->lo[i]) / (res->hi[i] - res->lo[i]) - 1;
-			if (s > 0.999)
-				s = 0.999;
-			if (s < -0.999)
-				s = -0.999;
-			gsl_vector_set(x, (size_t)i, asin(s));
-		}
+		for (int i = 0; i < res->nparam; i++)
+			gsl_vector_set(x, (size_t)i, unbounded(v[i], res->lo[i], res->hi[i]));
 		gsl_multifit_nlinear_init(x, &fdf, w);
 		rc = gsl_multifit_nlinear_driver(12, 1e-4, 1e-4, 1e-6, NULL, NULL, &info, w);
 		for (int i = 0; i < res->nparam; i++) {
 			double xi = gsl_vector_get(gsl_multifit_nlinear_position(w), (size_t)i);
-			res->value[i] = res->lo[i] + (res->hi[i] - res->lo[i]) * (1 + sin(xi)) / 2;
+			res->value[i] = bounded(xi, res->lo[i], res->hi[i]);
 		}
 		gsl_vector_free(x);
 		gsl_multifit_nlinear_free(w);

@@ -3,6 +3,7 @@ gauges, all three intervals and all mixtures, bad input refused with a clear mes
 files read back, the twin as the simulated rig's truth model, and a small DEM composite from an
 empty packing cache."""
 import json
+import re
 import os
 import xml.etree.ElementTree as ET
 
@@ -107,6 +108,23 @@ class TwinUnderSanitizers(TempDirTest):
         self.assertAlmostEqual(o["alpha"]["free-1/5"], 36.2, delta=0.02 * 36.2)
 
 
+class TwinCrust(TempDirTest):
+    def test_the_bound_crust_restrains_the_composite(self):
+        """Linear gravel, 10 -> 0 °C: the shipped (calibrated) crust restrains the beam more
+        than RIG.md's gravel alone (R 0.03), within the crust's reach (R < 0.07); without
+        it the composite is the gravel's, and the free beams do not notice."""
+        args = ["twin", "--rig", self.rig, "--gravel", "linear", "--final", "0", "--json"]
+        with_crust = json.loads(run(args, check=0).stdout)
+        without = json.loads(run(args + ["--set", "interlayer.penetration_mm=0"],
+                                 check=0).stdout)
+        self.assertGreater(with_crust["R"], without["R"] + 0.01)
+        self.assertLess(with_crust["R"], 0.07)
+        self.assertAlmostEqual(without["R"], 0.032, delta=0.004)
+        for g in ("free-1/5", "free-3/5"):
+            self.assertEqual(with_crust["alpha"][g], without["alpha"][g])
+        self.assertLess(with_crust["alpha"]["composite-3/5"], without["alpha"]["composite-3/5"])
+
+
 class TwinAsTruth(TempDirTest):
     TRUTH = "twin"
 
@@ -158,6 +176,10 @@ class TwinDem(TempDirTest):
         o = json.loads(p.stdout)
         self.assertGreater(o["particles"], 200)
         self.assertIn("making the gravel packing", p.stderr)
+        # the shipped crust binds the contacts in the layer's top
+        m = re.search(r"(\d+) bonded pairs in the crust", p.stderr)
+        self.assertIsNotNone(m, p.stderr)
+        self.assertGreater(int(m.group(1)), 20)
         self.assertTrue(all(np.isfinite(list(o["alpha"].values()))))
         files = os.listdir(cache)
         self.assertEqual(len(files), 1)
