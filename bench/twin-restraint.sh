@@ -49,7 +49,10 @@ if [ "$what" = mechanisms ] || [ "$what" = all ]; then
 		done
 	done
 	rig=$(variant E2000 materials/SMA13.conf "s/E_MPa = 7500.0/E_MPa = 2000.0/")
-	row "dem, E 2000 MPa" --rig "$rig" --final -20
+	row "dem, E 2000 MPa" --rig "$rig" --final -20 --set interlayer.penetration_mm=0
+	row "mc, E 2000 MPa" --rig "$rig" --gravel mc --final -20 --set interlayer.penetration_mm=0
+	row "mc, E 2000 MPa, crust 10 mm at 550 MPa" --rig "$rig" --gravel mc --final -20 \
+		--set interlayer.penetration_mm=10 --set interlayer.crust_modulus_MPa=550
 	echo "== (b) the bound crust: penetration and modulus"
 	for p in 5 10; do
 		for m in 550 2000; do
