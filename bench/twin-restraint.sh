@@ -60,17 +60,19 @@ if [ "$what" = mechanisms ] || [ "$what" = all ]; then
 				--set interlayer.penetration_mm=$p --set interlayer.crust_modulus_MPa=$m
 		done
 	done
-	row "mc, crust 10 mm at 2000 MPa" --gravel mc --final -20 \
-		--set interlayer.penetration_mm=10 --set interlayer.crust_modulus_MPa=2000
-	row "dem, crust 10 mm at 2000 MPa" --final -20 \
-		--set interlayer.penetration_mm=10 --set interlayer.crust_modulus_MPa=2000
+	row "mc, crust 5 mm at 550 MPa" --gravel mc --final -20 \
+		--set interlayer.penetration_mm=5 --set interlayer.crust_modulus_MPa=550
+	row "dem, crust 10 mm at 550 MPa" --final -20 \
+		--set interlayer.penetration_mm=10 --set interlayer.crust_modulus_MPa=550
 	echo "== (c) locked-in compaction stresses (the packing compacted harder, top free)"
 	for c in 1000 5000; do
 		rig=$(variant "C$c" twin.conf "s/compaction_kPa = 100.0;/compaction_kPa = $c.0;/")
-		row "dem, compacted at $c kPa" --rig "$rig" --cache "$tmp/cache" --final -20
+		row "dem, compacted at $c kPa" --rig "$rig" --cache "$tmp/cache" --final -20 \
+			--set interlayer.penetration_mm=0
 	done
 	echo "== (d) the mould's wall friction"
-	row "dem, wall friction 2.0" --final -20 --cache "$tmp/cache" --set mould.wall_friction=2
+	row "dem, wall friction 2.0" --final -20 --cache "$tmp/cache" --set mould.wall_friction=2 \
+		--set interlayer.penetration_mm=0
 fi
 
 if [ "$what" = table ] || [ "$what" = all ]; then
