@@ -20,6 +20,8 @@
 #define ACCEPT_BIC (-6.0)    /* EFFECTS.md §2 step 5 */
 #define ACCEPT_EXPLAINED 0.1 /* and it must remove a real part of the residual */
 #define CONFOUND_COS 0.95
+#define REFIT_MIN 0.02	     /* screened below this: not refitted, not tried again */
+#define FD_ZONE_MM 12.5	     /* the sensitivity model's zones (when the twin's are finer) */
 #define AIR_SMOOTH_S 60.0	     /* the chamber's air readings averaged over this */
 
 /* One set of effect settings to evaluate: the candidate (or joint) effects and their vectors. */
@@ -34,6 +36,12 @@ struct ctx {
 	struct tc_session *s;
 	struct tc_config cfg;
 	struct tc_twin_model *tw;
+	/* the sensitivity model: the same twin on a coarser grid, for the finite-difference
+	 * columns (what an effect's parameters change), while residuals and every step taken are
+	 * evaluated on tw itself; NULL when tw is already that coarse */
+	struct tc_twin_model *tw_s;
+	int sens;	/* run on tw_s (1) or tw (0) */
+	double *base_s;	/* tw_s's baseline prediction */
 	size_t n;	/* sampled times */
 	size_t *idx;	/* their scans */
 	double *t, *air;
@@ -44,7 +52,7 @@ struct ctx {
 	double *base;		 /* baseline prediction, nch x n */
 	double *rows;		 /* tc_twin_run output, n x nch */
 	double rho;
-	int runs;
+	int runs, runs_s;
 	/* calibration */
 	int ncal;
 	const struct tc_effect_ops *cal[8];
@@ -179,10 +187,16 @@ static int sample(struct ctx *x, double step_s)
 
 static void remove_offsets(const struct ctx *x, double *pred);
 
+static struct tc_twin_model *model(const struct ctx *x)
+{
+	return x->sens && x->tw_s ? x->tw_s : x->tw;
+}
+
 static int set_trial(struct ctx *x, const struct trial *tr, int enable)
 {
 	for (int k = 0; k < tr->n; k++) {
-		int rc = tc_twin_set_effect(x->tw, tr->ops[k]->name, enable, enable ? tr->p[k] : NULL);
+		int rc = tc_twin_set_effect(model(x), tr->ops[k]->name, enable,
+					    enable ? tr->p[k] : NULL);
 		if (rc < 0)
 			return rc;
 	}
@@ -194,9 +208,11 @@ static int set_trial(struct ctx *x, const struct trial *tr, int enable)
 static int run_twin(struct ctx *x, double *pred)
 {
 	struct tc_twin_result res;
-	int rc = tc_twin_run(x->tw, x->t, x->air, x->n, x->rows, &res);
+	int rc = tc_twin_run(model(x), x->t, x->air, x->n, x->rows, &res);
 
 	x->runs++;
+	if (model(x) == x->tw_s)
+		x->runs_s++;
 	if (rc < 0)
 		return rc;
 	for (int c = 0; c < x->nch; c++) {
@@ -292,7 +308,8 @@ static int predict_trial(struct ctx *x, const struct trial *tr, double *pred)
 		if (rc < 0)
 			return rc;
 	} else {
-		memcpy(pred, x->base, (size_t)x->nch * x->n * sizeof(double));
+		memcpy(pred, x->sens && x->tw_s ? x->base_s : x->base,
+		       (size_t)x->nch * x->n * sizeof(double));
 	}
 	for (int k = 0; k < meas.n; k++)
 		apply_measured(x, meas.ops[k], meas.p[k], pred);
@@ -354,6 +371,67 @@ static double ssq(const double *r, size_t m)
 	for (size_t i = 0; i < m; i++)
 		s += r[i] * r[i];
 	return s;
+}
+
+static int set_trial(struct ctx *x, const struct trial *tr, int enable);
+static int run_twin(struct ctx *x, double *pred);
+
+/*
+ * Finite-difference columns d(prediction)/dp of the parameters (eff_of[j], par_of[j]) of trial
+ * tr, on the sensitivity model: J (m × q), column j = (r(p) − r(p + h_j e_j)) / h_j with h_j 2 %
+ * of the parameter's range, and norm2[j] = |column|² h_j² (the change it makes). `enabled`: the
+ * trial's effects are the twin's own (a calibration) and stay enabled.
+ */
+static int fd_columns(struct ctx *x, const struct trial *tr, const int *eff_of,
+		      const int *par_of, int q, int enabled, double *J, double *norm2)
+{
+	size_t m = nres(x);
+	struct trial t = *tr;
+	double *pred = malloc((size_t)x->nch * x->n * sizeof(double));
+	double *r0 = malloc(m * sizeof(double)), *y = malloc(m * sizeof(double));
+	int rc = 0;
+
+	x->sens = 1;
+	if (!pred || !r0 || !y) {
+		rc = -ENOMEM;
+		goto out;
+	}
+	rc = enabled ? set_trial(x, &t, 1) : 0;
+	if (rc >= 0)
+		rc = enabled ? run_twin(x, pred) : predict_trial(x, &t, pred);
+	if (rc < 0)
+		goto out;
+	residual(x, pred, r0);
+	for (int j = 0; j < q; j++) {
+		int e = eff_of[j], k = par_of[j];
+		const struct tc_effect_param *pp = &t.ops[e]->param[k];
+		double h = FD_STEP * (pp->hi - pp->lo), save = t.p[e][k];
+		double *col = J + (size_t)j * m;
+
+		if (save + h > pp->hi)
+			h = -h;
+		t.p[e][k] = save + h;
+		rc = enabled ? set_trial(x, &t, 1) : 0;
+		if (rc >= 0)
+			rc = enabled ? run_twin(x, pred) : predict_trial(x, &t, pred);
+		t.p[e][k] = save;
+		if (rc < 0)
+			goto out;
+		residual(x, pred, y);
+		norm2[j] = 0;
+		for (size_t i = 0; i < m; i++) {
+			col[i] = (r0[i] - y[i]) / h;
+			norm2[j] += col[i] * col[i] * h * h;
+		}
+	}
+	if (enabled)
+		rc = set_trial(x, &t, 1); /* the sensitivity model back at the trial's point */
+out:
+	x->sens = 0;
+	free(pred);
+	free(r0);
+	free(y);
+	return rc;
 }
 
 /* RMSE of the strain channels (µε, unweighted) and of the temperatures (°C). */
@@ -496,14 +574,20 @@ static double run_fit(struct fit *f, int maxiter)
 	for (int it = 0; it < maxiter && isfinite(ssr); it++) {
 		int accepted = 0;
 
+		/* d(residual)/du on the sensitivity model (FD_STEP of the range is 0.02 of u) */
+		fit_apply(f, u);
+		if (fd_columns(x, &f->tr, f->eff_of, f->par_of, q, f->calibrate, J, h) < 0) {
+			f->error = -EIO;
+			goto out;
+		}
 		for (int j = 0; j < q; j++) {
-			memcpy(un, u, sizeof(double) * (size_t)q);
-			h[j] = u[j] + 0.02 <= 1 ? 0.02 : -0.02;
-			un[j] += h[j];
-			if (!isfinite(fit_eval(f, un, rn)))
-				goto out;
+			const struct tc_effect_param *pp = &f->tr.ops[f->eff_of[j]]->param[f->par_of[j]];
+			double span = pp->hi - pp->lo;
+
+			/* fd_columns: d(prediction)/dp; here d(residual)/du = −that × span */
 			for (size_t i = 0; i < m; i++)
-				J[(size_t)j * m + i] = (rn[i] - r[i]) / h[j];
+				J[(size_t)j * m + i] *= -span;
+			h[j] = sqrt(h[j]) / (sqrt(ssq(J + (size_t)j * m, m)) + 1e-300);
 		}
 		for (int a = 0; a < q; a++) {
 			g[a] = 0;
@@ -515,6 +599,16 @@ static double run_fit(struct fit *f, int maxiter)
 					s += J[(size_t)a * m + i] * J[(size_t)b * m + i];
 				A[a * q + b] = A[b * q + a] = s;
 			}
+		}
+		/* a parameter the prediction does not feel stays where it is (a drift rate of a
+		 * channel that is no strain gauge) */
+		for (int a = 0; a < q; a++) {
+			if (A[a * q + a] * h[a] * h[a] > 1e-9 * (ssr + 1e-30))
+				continue;
+			for (int b = 0; b < q; b++)
+				A[a * q + b] = A[b * q + a] = 0;
+			A[a * q + a] = 1;
+			g[a] = 0;
 		}
 		for (int tries = 0; tries < 8 && !accepted; tries++, lambda *= 10) {
 			double moved = 0, s1;
@@ -686,6 +780,7 @@ static void autocorrelation(struct ctx *x, struct tc_diagnosis *d)
 static int calibrate(struct ctx *x, struct tc_diagnosis *d)
 {
 	struct fit f = {.x = x, .calibrate = 1};
+	int rc;
 
 	if (x->ncal == 0)
 		return 0;
@@ -710,7 +805,27 @@ static int calibrate(struct ctx *x, struct tc_diagnosis *d)
 	}
 	if (set_trial(x, &f.tr, 1) < 0)
 		return -EINVAL;
+	if (x->tw_s) {
+		x->sens = 1;
+		rc = set_trial(x, &f.tr, 1);
+		x->sens = 0;
+		if (rc < 0)
+			return rc;
+	}
 	return run_twin(x, x->base);
+}
+
+/* The sensitivity model's own baseline (what measured-only trials start from there). */
+static int sensitivity_baseline(struct ctx *x)
+{
+	int rc;
+
+	if (!x->tw_s)
+		return 0;
+	x->sens = 1;
+	rc = run_twin(x, x->base_s);
+	x->sens = 0;
+	return rc;
 }
 
 /* Direction cosine of two weighted prediction differences. */
@@ -723,67 +838,82 @@ static double cosine(const double *a, const double *b, size_t m)
 	return aa > 0 && bb > 0 ? ab / sqrt(aa * bb) : 0;
 }
 
-/* A candidate's screening: its effect at the defaults, one step per parameter, the linearised
- * least-squares step from there. shape (m) gets the effect's change of the residual. */
-static int screen(struct ctx *x, struct tc_diag_candidate *cd, const struct tc_effect_ops *o,
-		  const double *r0, double *shape, double sigma2)
+/* A candidate's screening on top of the effects of `base` (none at first, the accepted ones
+ * later): its effect at the defaults, one step per parameter, the linearised least-squares step
+ * from there, and the prediction at that step evaluated for real, so that a poor linearisation
+ * cannot claim what the twin does not do. r0: the residual with base alone. shape (m) gets what
+ * the effect at its defaults takes off r0. */
+static int screen(struct ctx *x, const struct trial *base, struct tc_diag_candidate *cd,
+		  const struct tc_effect_ops *o, const double *r0, double *shape, double sigma2)
 {
 	size_t m = nres(x);
-	struct trial tr = {.n = 1, .ops = {o}};
+	struct trial tr = *base;
+	int me = tr.n++;
 	double *pred = malloc((size_t)x->nch * x->n * sizeof(double));
 	double *rd = malloc(m * sizeof(double)), *J = NULL, *y = malloc(m * sizeof(double));
-	double beta[TC_DIAG_MAX_Q], ssr0 = ssq(r0, m), ssr1;
+	double beta[TC_DIAG_MAX_Q], ssr0 = ssq(r0, m), ssr1, ssr_def;
 	int q, pidx[TC_DIAG_MAX_Q], rc = 0, kept = 0;
 
+	tr.ops[me] = o;
 	if (!pred || !rd || !y) {
 		rc = -ENOMEM;
 		goto out;
 	}
 	for (int k = 0; k < o->nparam; k++)
-		tr.p[0][k] = o->param[k].def;
+		tr.p[me][k] = o->param[k].def;
 	rc = predict_trial(x, &tr, pred);
 	if (rc < 0)
 		goto out;
 	residual(x, pred, rd);
+	ssr_def = ssq(rd, m);
 	for (size_t i = 0; i < m; i++)
 		shape[i] = r0[i] - rd[i]; /* what the effect at its defaults takes off the residual */
 	q = fit_params(o, pidx);
-	J = malloc(m * (size_t)q * sizeof(double));
+	J = malloc(m * (size_t)(q ? q : 1) * sizeof(double));
 	if (!J) {
 		rc = -ENOMEM;
 		goto out;
 	}
-	for (int j = 0; j < q; j++) {
-		const struct tc_effect_param *pp = &o->param[pidx[j]];
-		double h = FD_STEP * (pp->hi - pp->lo), save = tr.p[0][pidx[j]];
-		double *col = J + (size_t)kept * m, norm = 0;
+	{
+		int eff_of[TC_DIAG_MAX_Q];
+		double norm2[TC_DIAG_MAX_Q];
 
-		if (save + h > pp->hi)
-			h = -h;
-		tr.p[0][pidx[j]] = save + h;
+		for (int j = 0; j < q; j++)
+			eff_of[j] = me;
+		if ((rc = fd_columns(x, &tr, eff_of, pidx, q, 0, J, norm2)) < 0)
+			goto out;
+		/* a parameter the prediction does not feel (a drift rate of a channel that is not
+		 * a strain gauge, a freezing point when nothing freezes) is not fitted */
+		for (int j = 0; j < q; j++) {
+			if (!(norm2[j] > 1e-9 * (ssr0 + 1e-30)))
+				continue;
+			if (kept != j)
+				memcpy(J + (size_t)kept * m, J + (size_t)j * m, m * sizeof(double));
+			cd->pidx[kept++] = pidx[j];
+		}
+	}
+	cd->q = kept;
+	memcpy(cd->p, tr.p[me], sizeof(double) * (size_t)o->nparam);
+	/* from the defaults, the step δ that best removes what remains: rd ≈ J δ */
+	ssr1 = kept ? tc_diag_lsq(rd, m, J, kept, beta) : NAN;
+	if (isfinite(ssr1)) {
+		double ssr_est;
+
+		for (int j = 0; j < kept; j++) {
+			const struct tc_effect_param *pp = &o->param[cd->pidx[j]];
+			double v = cd->p[cd->pidx[j]] + beta[j];
+			tr.p[me][cd->pidx[j]] = v < pp->lo ? pp->lo : v > pp->hi ? pp->hi : v;
+		}
 		rc = predict_trial(x, &tr, pred);
-		tr.p[0][pidx[j]] = save;
 		if (rc < 0)
 			goto out;
 		residual(x, pred, y);
-		/* column: d(prediction)/dp = −d(residual)/dp */
-		for (size_t i = 0; i < m; i++) {
-			col[i] = (rd[i] - y[i]) / h;
-			norm += col[i] * col[i];
-		}
-		if (norm > 1e-20 * (ssq(shape, m) + 1e-30) && norm > 0)
-			cd->pidx[kept++] = pidx[j];
-	}
-	cd->q = kept;
-	memcpy(cd->p, tr.p[0], sizeof(double) * (size_t)o->nparam);
-	/* from the defaults, the step δ that best removes what remains: rd ≈ J δ */
-	ssr1 = kept ? tc_diag_lsq(rd, m, J, kept, beta) : ssq(rd, m);
-	if (!isfinite(ssr1))
-		ssr1 = ssq(rd, m);
-	for (int j = 0; j < kept; j++) {
-		const struct tc_effect_param *pp = &o->param[cd->pidx[j]];
-		double v = cd->p[cd->pidx[j]] + beta[j];
-		cd->p[cd->pidx[j]] = v < pp->lo ? pp->lo : v > pp->hi ? pp->hi : v;
+		ssr_est = ssq(y, m);
+		if (ssr_est < ssr_def)
+			memcpy(cd->p, tr.p[me], sizeof(double) * (size_t)o->nparam);
+		ssr1 = fmin(ssr_est, ssr_def);
+	} else {
+		ssr1 = ssr_def;
 	}
 	/* and the effect off is always possible */
 	if (ssr1 > ssr0)
@@ -896,7 +1026,7 @@ static int candidates(struct ctx *x, struct tc_diagnosis *d)
 			rc = -ENOMEM;
 			break;
 		}
-		rc = screen(x, cd, o, r0, shape[n], sigma2);
+		rc = screen(x, &(struct trial){0}, cd, o, r0, shape[n], sigma2);
 		if (rc < 0)
 			break;
 		logf_(x, "screened %-20s explains %5.1f %%", o->name, 100 * cd->explained);
@@ -907,14 +1037,14 @@ static int candidates(struct ctx *x, struct tc_diagnosis *d)
 	for (int a = 0; a < n && rc >= 0; a++) {
 		size_t len = 0;
 		for (int b = 0; b < n; b++) {
+			char other[sizeof(d->cand[b].effect)];
+
 			if (a == b || fabs(cosine(shape[a], shape[b], m)) < CONFOUND_COS)
 				continue;
-			char name[sizeof(d->cand[b].effect)];
-
-			memcpy(name, d->cand[b].effect, sizeof(name));
+			memcpy(other, d->cand[b].effect, sizeof(other));
 			len += (size_t)snprintf(d->cand[a].confounded_with + len,
 						sizeof(d->cand[a].confounded_with) - len, "%s%s",
-						len ? ", " : "", name);
+						len ? ", " : "", other);
 			if (len >= sizeof(d->cand[a].confounded_with))
 				break;
 		}
@@ -936,7 +1066,7 @@ static int candidates(struct ctx *x, struct tc_diagnosis *d)
 			struct tc_diag_candidate *cd = &d->cand[order[k]];
 			double ssr1, neff = NAN;
 
-			if (cd->explained <= 0.001 || cd->q == 0)
+			if (cd->explained < REFIT_MIN || cd->q == 0)
 				continue;
 			ssr1 = refit(x, &cd, 1, 10);
 			if (isfinite(ssr1)) {
@@ -968,80 +1098,236 @@ static int acceptable(const struct tc_diag_candidate *c)
 	       !c->at_bound;
 }
 
-/* The missing effects: the best acceptable candidate, then others while a joint fit pays. */
+/* The columns d(prediction)/dp of the accepted effects' fitted parameters at their fit (m × k
+ * into J, k returned): the freedom they keep when another effect is screened on top of them. */
+static int accepted_columns(struct ctx *x, const struct tc_diagnosis *d, const struct trial *cur,
+			    double *J, int *eff_of, int *par_of)
+{
+	double norm2[TC_DIAG_MAX_Q];
+	int k = 0, rc;
+
+	for (int e = 0; e < d->nmissing; e++) {
+		const struct tc_diag_candidate *c = &d->cand[d->missing[e]];
+
+		for (int j = 0; j < c->q && k < TC_DIAG_MAX_Q; j++) {
+			eff_of[k] = e;
+			par_of[k] = c->pidx[j];
+			k++;
+		}
+	}
+	rc = fd_columns(x, cur, eff_of, par_of, k, 0, J, norm2);
+	return rc < 0 ? rc : k;
+}
+
+/* Screens candidate o on top of the accepted effects cur, with their parameters free to move
+ * with it (a joint linearised step on [J_accepted, J_candidate], then evaluated for real): what
+ * it explains of r_cur that re-adjusting the accepted ones alone cannot. cd gets the candidate's
+ * parameters at the step; acc gets the accepted effects' moved parameters. */
+static int screen_on_top(struct ctx *x, const struct trial *cur, const double *Ja, int ka,
+			 const int *eff_of, const int *par_of, const double *r_cur,
+			 struct tc_diag_candidate *cd, const struct tc_effect_ops *o, struct trial *acc)
+{
+	size_t m = nres(x);
+	struct trial tr = *cur;
+	int me = tr.n++, q, pidx[TC_DIAG_MAX_Q], kc = 0, rc = 0, ktot;
+	double *J = malloc(m * (size_t)(ka + TC_DIAG_MAX_Q) * sizeof(double));
+	double *pred = malloc((size_t)x->nch * x->n * sizeof(double)), *rd = malloc(m * sizeof(double));
+	double *y = malloc(m * sizeof(double)), beta[2 * TC_DIAG_MAX_Q];
+	double ssr_cur = ssq(r_cur, m), ssr_acc, ssr_est, ssr_lsq;
+
+	tr.ops[me] = o;
+	*acc = *cur;
+	cd->explained = 0;
+	if (!J || !pred || !rd || !y) {
+		rc = -ENOMEM;
+		goto out;
+	}
+	for (int k = 0; k < o->nparam; k++)
+		tr.p[me][k] = o->param[k].def;
+	if ((rc = predict_trial(x, &tr, pred)) < 0)
+		goto out;
+	residual(x, pred, rd);
+	memcpy(J, Ja, m * (size_t)ka * sizeof(double));
+	q = fit_params(o, pidx);
+	if (ka + q > 2 * TC_DIAG_MAX_Q - 1)
+		q = 2 * TC_DIAG_MAX_Q - 1 - ka;
+	{
+		int eff_of_c[TC_DIAG_MAX_Q];
+		double norm2[TC_DIAG_MAX_Q];
+
+		for (int j = 0; j < q; j++)
+			eff_of_c[j] = me;
+		if ((rc = fd_columns(x, &tr, eff_of_c, pidx, q, 0, J + (size_t)ka * m, norm2)) < 0)
+			goto out;
+		for (int j = 0; j < q; j++) {
+			if (!(norm2[j] > 1e-9 * (ssr_cur + 1e-30)))
+				continue;
+			if (kc != j)
+				memcpy(J + (size_t)(ka + kc) * m, J + (size_t)(ka + j) * m,
+				       m * sizeof(double));
+			cd->pidx[kc++] = pidx[j];
+		}
+	}
+	cd->q = kc;
+	memcpy(cd->p, tr.p[me], sizeof(double) * (size_t)o->nparam);
+	if (kc == 0)
+		goto out;
+	/* what the accepted alone can still take off (the baseline of the comparison) */
+	ssr_acc = ka ? tc_diag_lsq(r_cur, m, Ja, ka, beta) : ssr_cur;
+	if (!isfinite(ssr_acc) || ssr_acc > ssr_cur)
+		ssr_acc = ssr_cur;
+	/* the joint step from (accepted at their fit, candidate at its defaults): rd ≈ J δ */
+	ktot = ka + kc;
+	ssr_lsq = tc_diag_lsq(rd, m, J, ktot, beta);
+	if (!isfinite(ssr_lsq))
+		goto out;
+	for (int j = 0; j < ka; j++) {
+		const struct tc_effect_param *pp = &tr.ops[eff_of[j]]->param[par_of[j]];
+		double v = tr.p[eff_of[j]][par_of[j]] + beta[j];
+		tr.p[eff_of[j]][par_of[j]] = v < pp->lo ? pp->lo : v > pp->hi ? pp->hi : v;
+	}
+	for (int j = 0; j < kc; j++) {
+		const struct tc_effect_param *pp = &o->param[cd->pidx[j]];
+		double v = tr.p[me][cd->pidx[j]] + beta[ka + j];
+		tr.p[me][cd->pidx[j]] = v < pp->lo ? pp->lo : v > pp->hi ? pp->hi : v;
+	}
+	if ((rc = predict_trial(x, &tr, pred)) < 0)
+		goto out;
+	residual(x, pred, y);
+	ssr_est = ssq(y, m);
+	if (ssr_est < ssr_acc) {
+		cd->explained = 1 - ssr_est / ssr_acc;
+		memcpy(cd->p, tr.p[me], sizeof(double) * (size_t)o->nparam);
+		for (int e = 0; e < cur->n; e++)
+			memcpy(acc->p[e], tr.p[e], sizeof(tr.p[e]));
+	}
+out:
+	free(J);
+	free(pred);
+	free(rd);
+	free(y);
+	return rc;
+}
+
+/* The trial of the accepted effects, at their fitted parameters. */
+static void accepted_trial(const struct tc_diagnosis *d, struct trial *tr)
+{
+	memset(tr, 0, sizeof(*tr));
+	for (int k = 0; k < d->nmissing; k++) {
+		const struct tc_diag_candidate *c = &d->cand[d->missing[k]];
+
+		tr->ops[tr->n] = tc_effect_find(c->effect);
+		memcpy(tr->p[tr->n], c->p, sizeof(tr->p[0]));
+		tr->n++;
+	}
+}
+
+/*
+ * The missing effects, by forward selection: the best acceptable candidate; then every other
+ * candidate is screened again on top of those accepted (what it explains of what they leave),
+ * and the best of them is refitted jointly with them and accepted on the same terms (ΔBIC
+ * against the accepted set's fit, a real part of what remains, inside its bounds); until one
+ * does not pay or three are found.
+ */
 static int choose_missing(struct ctx *x, struct tc_diagnosis *d)
 {
 	size_t m = nres(x);
-	double *r = malloc(m * sizeof(double)), ssr_cur;
-	struct tc_diag_candidate joint[TC_DIAG_MAX_MISSING], *jp[TC_DIAG_MAX_MISSING];
-	int nj = 0;
+	double *r = malloc(m * sizeof(double)), *shape = malloc(m * sizeof(double));
+	double *pred = malloc((size_t)x->nch * x->n * sizeof(double)), ssr_cur, dummy;
+	double *Ja = malloc(m * TC_DIAG_MAX_Q * sizeof(double));
+	struct trial cur;
+	int rc = 0;
 
-	if (!r)
-		return -ENOMEM;
 	d->nmissing = 0;
 	d->rmse_ue_missing = d->rmse_ue;
-	for (int i = 0; i < d->ncand && !acceptable(&d->cand[i]); i++)
-		;
-	if (d->ncand == 0 || !acceptable(&d->cand[0])) {
-		free(r);
-		return 0;
+	if (!r || !shape || !pred || !Ja) {
+		rc = -ENOMEM;
+		goto out;
 	}
-	residual(x, x->base, r);
-	joint[0] = d->cand[0];
-	jp[0] = &joint[0];
-	nj = 1;
+	if (d->ncand == 0 || !acceptable(&d->cand[0]))
+		goto out;
 	d->missing[d->nmissing++] = 0;
 	d->cand[0].accepted = 1;
-	ssr_cur = ssq(r, m) * (1 - d->cand[0].explained);
-	for (int i = 1; i < d->ncand && nj < TC_DIAG_MAX_MISSING; i++) {
-		struct tc_diag_candidate *c = &d->cand[i];
-		struct tc_diag_candidate save[TC_DIAG_MAX_MISSING];
-		double ssr2, dbic;
-		int q = c->q;
+	accepted_trial(d, &cur);
+	if ((rc = predict_trial(x, &cur, pred)) < 0)
+		goto out;
+	residual(x, pred, r);
+	ssr_cur = ssq(r, m);
+	while (d->nmissing < TC_DIAG_MAX_MISSING) {
+		struct tc_diag_candidate best = {0}, joint[TC_DIAG_MAX_MISSING];
+		struct tc_diag_candidate *jp[TC_DIAG_MAX_MISSING];
+		int bi = -1, nj = d->nmissing, ka, eff_of[TC_DIAG_MAX_Q], par_of[TC_DIAG_MAX_Q];
+		double ssr2, dbic, rm, neff, expl;
+		struct trial tr, best_acc = cur;
 
-		if (!c->refitted || c->delta_bic >= ACCEPT_BIC || c->q == 0)
-			continue;
-		memcpy(save, joint, sizeof(joint));
-		joint[nj] = *c;
-		jp[nj] = &joint[nj];
-		ssr2 = refit(x, jp, nj + 1, 10);
-		dbic = NAN;
-		if (isfinite(ssr2)) {
-			struct trial tr = {.n = nj + 1};
-			double rm, neff;
+		ka = accepted_columns(x, d, &cur, Ja, eff_of, par_of);
+		if (ka < 0) {
+			rc = ka;
+			goto out;
+		}
+		for (int i = 0; i < d->ncand; i++) {
+			struct tc_diag_candidate t = {0};
+			struct trial acc;
+			const struct tc_effect_ops *o = tc_effect_find(d->cand[i].effect);
 
-			for (int k = 0; k <= nj; k++) {
-				tr.ops[k] = tc_effect_find(joint[k].effect);
-				memcpy(tr.p[k], joint[k].p, sizeof(tr.p[k]));
+			if (d->cand[i].accepted || d->cand[i].explained < REFIT_MIN || !o)
+				continue;
+			tc_strlcpy(t.effect, o->name, sizeof(t.effect));
+			rc = screen_on_top(x, &cur, Ja, ka, eff_of, par_of, r, &t, o, &acc);
+			if (rc < 0)
+				goto out;
+			logf_(x, "on top of the accepted, %-20s explains %5.1f %% of what remains",
+			      o->name, 100 * t.explained);
+			if (t.q > 0 && (bi < 0 || t.explained > best.explained)) {
+				best = t;
+				best_acc = acc;
+				bi = i;
 			}
-			dbic = evidence(x, &tr, ssr_cur, ssr2, q, &rm, &neff);
 		}
-		logf_(x, "with %s added: ΔBIC %.1f", c->effect, dbic);
-		if (isfinite(dbic) && dbic < ACCEPT_BIC && !at_bound(&joint[nj])) {
-			c->accepted = 1;
-			d->missing[d->nmissing++] = i;
-			ssr_cur = ssr2;
-			nj++;
-		} else {
-			memcpy(joint, save, sizeof(joint));
-		}
-	}
-	/* the parameters of the joint fit are what enabling them gives */
-	for (int k = 0; k < nj; k++)
-		memcpy(d->cand[d->missing[k]].p, joint[k].p, sizeof(joint[k].p));
-	{
-		struct trial tr = {.n = nj};
-		double *pred = malloc((size_t)x->nch * x->n * sizeof(double)), dummy;
+		if (bi < 0 || best.explained < ACCEPT_EXPLAINED)
+			break;
 		for (int k = 0; k < nj; k++) {
+			joint[k] = d->cand[d->missing[k]];
+			memcpy(joint[k].p, best_acc.p[k], sizeof(joint[k].p));
+			jp[k] = &joint[k];
+		}
+		joint[nj] = best;
+		jp[nj] = &joint[nj];
+		ssr2 = refit(x, jp, nj + 1, 8);
+		if (!isfinite(ssr2))
+			break;
+		memset(&tr, 0, sizeof(tr));
+		for (int k = 0; k <= nj; k++) {
 			tr.ops[k] = tc_effect_find(joint[k].effect);
 			memcpy(tr.p[k], joint[k].p, sizeof(tr.p[k]));
+			tr.n++;
 		}
-		if (pred && predict_trial(x, &tr, pred) >= 0)
-			rmse_of(x, pred, &d->rmse_ue_missing, &dummy);
-		free(pred);
+		expl = ssr_cur > 0 ? 1 - ssr2 / ssr_cur : 0;
+		dbic = evidence(x, &tr, ssr_cur, ssr2, best.q, &rm, &neff);
+		logf_(x, "with %s added: explains %.1f %% of what remained, ΔBIC %.1f", best.effect,
+		      100 * expl, dbic);
+		if (!(dbic < ACCEPT_BIC) || expl < ACCEPT_EXPLAINED || at_bound(&joint[nj]))
+			break;
+		for (int k = 0; k < nj; k++)
+			memcpy(d->cand[d->missing[k]].p, joint[k].p, sizeof(joint[k].p));
+		memcpy(d->cand[bi].p, joint[nj].p, sizeof(joint[nj].p));
+		d->cand[bi].accepted = 1;
+		d->missing[d->nmissing++] = bi;
+		accepted_trial(d, &cur);
+		if ((rc = predict_trial(x, &cur, pred)) < 0)
+			goto out;
+		residual(x, pred, r);
+		ssr_cur = ssq(r, m);
 	}
+	accepted_trial(d, &cur);
+	if (cur.n && predict_trial(x, &cur, pred) >= 0)
+		rmse_of(x, pred, &d->rmse_ue_missing, &dummy);
+out:
 	free(r);
-	return 0;
+	free(shape);
+	free(pred);
+	free(Ja);
+	return rc;
 }
 
 /* ---- the whole ----------------------------------------------------------------------------- */
@@ -1077,6 +1363,7 @@ static int setup(struct ctx *x, const char *path, struct tc_diagnosis *d)
 	struct tc_twin_opts to;
 	struct tc_twin_info info;
 	char label[600];
+	double fd_zone;
 	int rc;
 
 	rc = tc_session_read(path, &x->s);
@@ -1104,9 +1391,24 @@ static int setup(struct ctx *x, const char *path, struct tc_diagnosis *d)
 	rc = tc_twin_create(&x->tw, &x->cfg, &to);
 	if (rc < 0)
 		return rc;
+	tc_twin_info(x->tw, &info);
+	fd_zone = x->o->fd_zone_mm > 0 ? x->o->fd_zone_mm : x->o->fd_zone_mm < 0 ? 0 : FD_ZONE_MM;
+	if (fd_zone > 0 && info.zone_mm < fd_zone - 1e-9) {
+		to.zone_mm = fd_zone;
+		rc = tc_twin_create(&x->tw_s, &x->cfg, &to);
+		if (rc < 0)
+			return tc_err_prefix(rc, "the twin at %g mm for the sensitivities", fd_zone);
+		x->base_s = malloc((size_t)x->nch * x->n * sizeof(double));
+		if (!x->base_s)
+			return -ENOMEM;
+	}
+	d->fd_zone_mm = x->tw_s ? fd_zone : info.zone_mm;
 	rc = parse_effects(x, d, x->o->effects);
-	for (int e = 0; rc >= 0 && e < x->ncal; e++)
+	for (int e = 0; rc >= 0 && e < x->ncal; e++) {
 		rc = tc_twin_set_effect(x->tw, x->cal[e]->name, 1, x->cal_p[e]);
+		if (rc >= 0 && x->tw_s)
+			rc = tc_twin_set_effect(x->tw_s, x->cal[e]->name, 1, x->cal_p[e]);
+	}
 	if (rc < 0)
 		return rc;
 	tc_twin_info(x->tw, &info);
@@ -1146,11 +1448,14 @@ int tc_diagnose(const char *path, const struct tc_diag_opts *o, struct tc_diagno
 		tc_diag_where(&d->prob, o->window_s > 0 ? o->window_s : 900, &d->where);
 		tc_diag_signature(&d->prob, &d->sig);
 		rmse_of(&x, x.base, &d->rmse_ue, &d->rmse_C);
-		rc = candidates(&x, d);
+		rc = sensitivity_baseline(&x);
+		if (rc >= 0)
+			rc = candidates(&x, d);
 	}
 	if (rc >= 0)
 		rc = choose_missing(&x, d);
 	d->runs = x.runs;
+	d->runs_fd = x.runs_s;
 	d->wall_s = now_wall() - t0;
 	/* keep what the problem points to */
 	if (rc >= 0) {
@@ -1179,6 +1484,9 @@ int tc_diagnose(const char *path, const struct tc_diag_opts *o, struct tc_diagno
 	(void)dummy;
 	if (x.tw)
 		tc_twin_destroy(x.tw);
+	if (x.tw_s)
+		tc_twin_destroy(x.tw_s);
+	free(x.base_s);
 	tc_config_free(&x.cfg);
 	tc_session_free(x.s);
 	free(x.idx);
