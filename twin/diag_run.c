@@ -467,6 +467,7 @@ struct fit {
 	int q;
 	int eff_of[TC_DIAG_MAX_Q], par_of[TC_DIAG_MAX_Q];
 	int calibrate; /* fitting the baseline: the effects stay enabled */
+	double gain;   /* converged when an iteration takes off less than this share of SSR */
 	double *pred;
 	int error;
 };
@@ -632,7 +633,7 @@ static double run_fit(struct fit *f, int maxiter)
 				ssr = s1;
 				accepted = 1;
 				lambda = fmax(lambda / 100, 1e-7);
-				if (gain < 1e-5)
+				if (gain < (f->gain > 0 ? f->gain : 1e-3))
 					it = maxiter; /* converged */
 			}
 		}
@@ -779,7 +780,8 @@ static void autocorrelation(struct ctx *x, struct tc_diagnosis *d)
 /* Fits the parameters of the effects given with --effects to the session. */
 static int calibrate(struct ctx *x, struct tc_diagnosis *d)
 {
-	struct fit f = {.x = x, .calibrate = 1};
+	/* the calibration is what the user gets: converged further than a candidate's refit */
+	struct fit f = {.x = x, .calibrate = 1, .gain = 1e-6};
 	int rc;
 
 	if (x->ncal == 0)
@@ -797,7 +799,7 @@ static int calibrate(struct ctx *x, struct tc_diagnosis *d)
 		f.tr.n++;
 	}
 	logf_(x, "calibrating %d parameters of %s", f.q, d->calibrated);
-	if (!isfinite(run_fit(&f, 12)))
+	if (!isfinite(run_fit(&f, 30)))
 		return f.error < 0 ? f.error : tc_err(-EIO, "the calibration did not converge");
 	for (int e = 0; e < f.tr.n; e++) {
 		memcpy(x->cal_p[e], f.tr.p[e], sizeof(f.tr.p[e]));
@@ -1332,24 +1334,34 @@ out:
 
 /* ---- the whole ----------------------------------------------------------------------------- */
 
-static int parse_effects(struct ctx *x, struct tc_diagnosis *d, const char *list)
+/* Adds the effects of list ("a,b") to those calibrated; from_config: they are the twin's own
+ * (effects.calibrate) and start from their configured values, else from their defaults. */
+static int parse_effects(struct ctx *x, struct tc_diagnosis *d, const char *list, int from_config)
 {
 	char buf[512], *save = NULL;
-	size_t len = 0;
+	size_t len = strlen(d->calibrated);
 
 	if (!list || !list[0])
 		return 0;
 	tc_strlcpy(buf, list, sizeof(buf));
 	for (char *tok = strtok_r(buf, ",", &save); tok; tok = strtok_r(NULL, ",", &save)) {
 		const struct tc_effect_ops *o = tc_effect_find(tok);
+		int dup = 0;
+
 		if (!o)
 			return tc_err(-EINVAL, "--effects: %s", tc_err_msg());
+		for (int e = 0; e < x->ncal; e++)
+			dup |= x->cal[e] == o;
+		if (dup)
+			continue;
 		if (x->ncal == 8)
 			return tc_err(-EINVAL, "--effects: at most 8 effects");
 		x->cal[x->ncal] = o;
 		tc_strlcpy(d->cal_effect[x->ncal], o->name, sizeof(d->cal_effect[0]));
 		for (int k = 0; k < o->nparam; k++)
 			x->cal_p[x->ncal][k] = o->param[k].def;
+		if (from_config && tc_twin_get_effect(x->tw, o->name, x->cal_p[x->ncal]) < 0)
+			return tc_err(-EINVAL, "effects.calibrate: %s", tc_err_msg());
 		x->ncal++;
 		len += (size_t)snprintf(d->calibrated + len, sizeof(d->calibrated) - len, "%s%s",
 					len ? "," : "", o->name);
@@ -1403,7 +1415,11 @@ static int setup(struct ctx *x, const char *path, struct tc_diagnosis *d)
 			return -ENOMEM;
 	}
 	d->fd_zone_mm = x->tw_s ? fd_zone : info.zone_mm;
-	rc = parse_effects(x, d, x->o->effects);
+	rc = parse_effects(x, d, x->o->effects, 0);
+	/* and those the twin's configuration says to calibrate (effects.calibrate), from their
+	 * configured values */
+	if (rc >= 0)
+		rc = parse_effects(x, d, info.calibrate, 1);
 	for (int e = 0; rc >= 0 && e < x->ncal; e++) {
 		rc = tc_twin_set_effect(x->tw, x->cal[e]->name, 1, x->cal_p[e]);
 		if (rc >= 0 && x->tw_s)

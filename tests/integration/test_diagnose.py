@@ -98,14 +98,15 @@ class DiagnoseCase(TempDirTest):
                 units[cur][m.group(1)] = m.group(2)
         return units
 
-    def session(self, name, hidden, twin_text=None, faults=None):
+    def session(self, name, hidden, twin_text=None, final=None):
         """A simulated 9-hour session whose truth has the hidden effects (dict of params)."""
         truth = self.write(name + "-truth.conf",
                            with_effects(twin_text or self.quick_text,
                                         ["alpha_T"] + list(hidden), hidden))
         out = self.path(name + ".h5")
         run(["run", "--sim", "--speed", "max", "--truth", truth, "--no-twin", "--quiet",
-             "-o", out, "-c", self.rig], check=0, timeout=300)
+             "-o", out, "-c", self.rig] + (["--final", str(final)] if final is not None else []),
+            check=0, timeout=300)
         return out
 
     def diagnose(self, h5, *args, twin=None):
@@ -241,16 +242,18 @@ class Cases(DiagnoseCase):
     def test_the_sma13_session_without_alpha_T_points_to_alpha_T(self):
         """Simulated to match RIG.md's SMA13 free rows (the shipped alpha_T), diagnosed by a
         twin whose contraction coefficient is the constant one."""
-        h5 = self.session("sma13", {})
         plain = self.write("plain.conf", self.quick_text.replace('enabled = ["alpha_T"];',
                                                                  "enabled = [];", 1))
-        d = self.diagnose(h5, twin=plain)
-        self.assertEqual(d["twin"]["effects"], [])
-        self.assertEqual(d["candidates"][0]["effect"], "alpha_T")
-        self.assertEqual(d["missing"][:1], ["alpha_T"])
-        d2 = self.diagnose(h5, "--effects", "alpha_T", twin=plain)
-        self.assertLessEqual(d2["rmse_ue"], 1.5 * d2["noise_ue"])
-        self.assertLess(d2["rmse_ue"], 0.2 * d["rmse_ue"])
+        for final in (-20, -10):
+            with self.subTest(final=final):
+                h5 = self.session("sma13%d" % final, {}, final=final)
+                d = self.diagnose(h5, twin=plain)
+                self.assertEqual(d["twin"]["effects"], [])
+                self.assertEqual(d["candidates"][0]["effect"], "alpha_T")
+                self.assertEqual(d["missing"][:1], ["alpha_T"])
+                d2 = self.diagnose(h5, "--effects", "alpha_T", twin=plain)
+                self.assertLessEqual(d2["rmse_ue"], 1.5 * d2["noise_ue"])
+                self.assertLess(d2["rmse_ue"], 0.2 * d["rmse_ue"])
 
 
 class Command(DiagnoseCase):
@@ -274,6 +277,27 @@ class Command(DiagnoseCase):
                     "sec-diag-history", "diag-res-strain", "diag-candidates"):
             self.assertIn(sec, html)
         self.assertNotIn("<script src=", html)
+        # in a real browser: the residual plots and the falling history drawn, the ranking
+        import chromium_cdp as cdp
+        b = cdp.Browser(1280, 2400)
+        try:
+            b.open("file://" + rep)
+            for plot in ("diag-res-strain", "diag-res-temp", "diag-history"):
+                b.wait_for("document.getElementById(%r).getAttribute('data-ready') === '1'"
+                           % plot, 30)
+                self.assertGreater(b.eval("document.getElementById(%r).querySelectorAll("
+                                          "'canvas').length" % plot), 0, plot)
+            self.assertEqual(b.eval("document.getElementById('diag-missing').textContent"),
+                             "none")
+            self.assertEqual(b.eval("document.getElementById('diag-rmse').textContent"),
+                             "%.2f" % hist["runs"][1]["rmse_ue"])
+            rows = b.eval("Array.from(document.querySelectorAll('#diag-history-table tbody tr'))"
+                          ".map(function (r) { return r.cells[3].textContent; }).join(' ')")
+            first, second = [float(v) for v in rows.split()]
+            self.assertGreater(first, 3 * second)
+            b.screenshot(artifact("diagnose-report.png"))
+        finally:
+            b.close()
 
     def test_a_diagnosis_is_clean_under_asan_and_ubsan(self):
         """The whole diagnosis (calibration, screening, refits, forward selection, report) with
@@ -285,6 +309,37 @@ class Command(DiagnoseCase):
         self.assertEqual(p.returncode, 0, p.stderr[-3000:])
         self.assertNotIn("Sanitizer", p.stderr)
         self.assertEqual(json.loads(p.stdout)["missing"], ["sensor_lag"])
+
+    def test_the_twin_config_can_say_what_to_calibrate(self):
+        """effects.calibrate in twin.conf: as --effects, from the configured values."""
+        h5 = self.session("relaxcfg", {"relaxation": HIDDEN["relaxation"]})
+        conf = self.write("cal.conf", self.quick_text.replace(
+            'enabled = ["alpha_T"];', 'enabled = ["alpha_T", "relaxation"]; '
+            'calibrate = ["relaxation"]; relaxation = { g = 0.2; log10_tau_s = 3.0; };', 1))
+        d = self.diagnose(h5, twin=conf)
+        self.assertEqual(d["twin"]["effects"], ["alpha_T", "relaxation"])
+        fit = d["twin"]["calibrated"]["relaxation"]
+        self.assertTrue(close(fit["g"], 0.4, ""), fit)
+        self.assertLessEqual(d["rmse_ue"], 1.5 * d["noise_ue"])
+        bad = self.write("bad.conf", self.quick_text.replace(
+            'enabled = ["alpha_T"];', 'enabled = ["alpha_T"]; calibrate = ["relaxion"];', 1))
+        p = run(["diagnose", h5, "-c", bad, "--quiet"])
+        self.assertEqual(p.returncode, 2)
+        self.assertRegex(p.stderr, r"bad.conf:\d+: .*relaxion")
+
+    def test_the_regression_session_with_relaxation_hidden_guards_the_finding(self):
+        """replay/sessions/sma13-hidden-relaxation.h5: its expected results hold the diagnosis,
+        and they say relaxation, first and missing."""
+        path = os.path.join(ROOT, "replay", "sessions", "sma13-hidden-relaxation.h5")
+        with open(path + ".expected.json", encoding="utf-8") as f:
+            q = json.load(f)["quantities"]["diagnosis"]["values"]
+        self.assertEqual(q["relaxation rank"], 1)
+        self.assertEqual(q["missing relaxation"], 1)
+        self.assertEqual([k for k in q if k.startswith("missing ")], ["missing relaxation"])
+        self.assertLess(q["rmse_ue_with_missing"], 0.1 * q["rmse_ue"])
+        p = run(["replay", "--check", path], timeout=300)
+        self.assertEqual(p.returncode, 0, p.stdout + p.stderr)
+        self.assertRegex(p.stdout, r"in 11 quantities: all within their tolerance")
 
     def test_bad_input_is_refused_with_its_name(self):
         p = run(["diagnose", self.path("nothing.h5")])
