@@ -125,6 +125,7 @@ struct calib {
 	const struct tc_config *rig;
 	const struct tc_twin_opts *o;
 	struct tc_calib_result *res;
+	const char *gravel; /* the gravel model it runs (NULL: the twin's) */
 	FILE *log;
 	double alpha[3][2], R[3];
 	int runs;
@@ -180,6 +181,25 @@ static int run_three(struct calib *cb, const double *v, const char *gravel, doub
 	return 0;
 }
 
+/* The fit runs on unbounded x; a parameter is v = lo + (hi − lo) / (1 + e^−x), monotone (a
+ * periodic map such as lo + (hi − lo)(1 + sin x)/2 lets the fit wrap past a bound and back,
+ * which it did with the optimum at a bound) and never beyond its physical range. */
+static double bounded(double x, double lo, double hi)
+{
+	return lo + (hi - lo) / (1 + exp(-x));
+}
+
+static double unbounded(double v, double lo, double hi)
+{
+	double f = (v - lo) / (hi - lo);
+
+	if (f < 1e-3)
+		f = 1e-3;
+	if (f > 1 - 1e-3)
+		f = 1 - 1e-3;
+	return log(f / (1 - f));
+}
+
 static int calib_f(const gsl_vector *x, void *data, gsl_vector *f)
 {
 	struct calib *cb = data;
@@ -189,10 +209,9 @@ static int calib_f(const gsl_vector *x, void *data, gsl_vector *f)
 
 	for (int i = 0; i < cb->res->nparam; i++) {
 		double lo = cb->res->lo[i], hi = cb->res->hi[i];
-		/* bounded: v = lo + (hi - lo) (1 + sin x) / 2 */
-		v[i] = lo + (hi - lo) * (1 + sin(gsl_vector_get(x, (size_t)i))) / 2;
+		v[i] = bounded(gsl_vector_get(x, (size_t)i), lo, hi);
 	}
-	rc = run_three(cb, v, NULL, alpha, R);
+	rc = run_three(cb, v, cb->gravel, alpha, R);
 	if (rc < 0)
 		return GSL_EBADFUNC;
 	for (int k = 0; k < 3; k++) {
@@ -219,7 +238,7 @@ int tc_twin_calibrate(const struct tc_config *rig, const struct tc_twin_opts *o,
 {
 	const struct tc_reference_alpha *r = &rig->mixture.ref;
 	struct tw_cfg c;
-	struct calib cb = {rig, o, res, log, {{0}}, {0}, 0};
+	struct calib cb = {rig, o, res, NULL, log, {{0}}, {0}, 0};
 	double w0 = tc_wall_now(), v[3];
 	int rc = tw_cfg_load(&c, rig, o);
 
@@ -234,6 +253,13 @@ int tc_twin_calibrate(const struct tc_config *rig, const struct tc_twin_opts *o,
 				      rig->mixture.name);
 	if (c.ncal == 0)
 		return tc_err(-EINVAL, "%s: twin.calibration.params names no parameter", c.path);
+	/* --gravel, else twin.calibration.gravel, else the twin's model */
+	cb.gravel = o && o->gravel ? o->gravel
+				   : c.cal_gravel >= 0 ? tc_gravel_name((enum tc_gravel_model)c.cal_gravel)
+						       : NULL;
+	if (log)
+		fprintf(log, "tcrig: twin: calibrating with gravel %s\n",
+			cb.gravel ? cb.gravel : tc_gravel_name(c.gravel));
 	res->nparam = c.ncal;
 	for (int i = 0; i < c.ncal; i++) {
 		double *a, sc;
@@ -256,19 +282,13 @@ int tc_twin_calibrate(const struct tc_config *rig, const struct tc_twin_opts *o,
 		fdf.params = &cb;
 		fp.h_df = 1e-2; /* finite differences on the bounded parameters */
 		w = gsl_multifit_nlinear_alloc(T, &fp, 9, (size_t)res->nparam);
-		for (int i = 0; i < res->nparam; i++) {
-			double s = 2 * (v[i] - res->lo[i]) / (res->hi[i] - res->lo[i]) - 1;
-			if (s > 0.999)
-				s = 0.999;
-			if (s < -0.999)
-				s = -0.999;
-			gsl_vector_set(x, (size_t)i, asin(s));
-		}
+		for (int i = 0; i < res->nparam; i++)
+			gsl_vector_set(x, (size_t)i, unbounded(v[i], res->lo[i], res->hi[i]));
 		gsl_multifit_nlinear_init(x, &fdf, w);
 		rc = gsl_multifit_nlinear_driver(12, 1e-4, 1e-4, 1e-6, NULL, NULL, &info, w);
 		for (int i = 0; i < res->nparam; i++) {
 			double xi = gsl_vector_get(gsl_multifit_nlinear_position(w), (size_t)i);
-			res->value[i] = res->lo[i] + (res->hi[i] - res->lo[i]) * (1 + sin(xi)) / 2;
+			res->value[i] = bounded(xi, res->lo[i], res->hi[i]);
 		}
 		gsl_vector_free(x);
 		gsl_multifit_nlinear_free(w);
@@ -276,7 +296,7 @@ int tc_twin_calibrate(const struct tc_config *rig, const struct tc_twin_opts *o,
 			return tc_err(-EDOM, "--calibrate: the fit failed (%s)", gsl_strerror(rc));
 	}
 	/* the final point, and the thermal part of R */
-	rc = run_three(&cb, res->value, NULL, cb.alpha, cb.R);
+	rc = run_three(&cb, res->value, cb.gravel, cb.alpha, cb.R);
 	if (rc < 0)
 		return rc;
 	for (int k = 0; k < 3; k++) {
@@ -297,6 +317,31 @@ int tc_twin_calibrate(const struct tc_config *rig, const struct tc_twin_opts *o,
 	res->runs = cb.runs;
 	res->wall_s = tc_wall_now() - w0;
 	return 0;
+}
+
+/* What the fitted values leave, as comments under the block: α's error at each gauge and R,
+ * per interval. */
+static void calibration_residuals(FILE *f, const struct tc_calib_result *res)
+{
+	static const char *const intervals[] = {"0", "-10", "-20"};
+
+	for (int i = 0; i < res->nparam; i++) {
+		double span = res->hi[i] - res->lo[i];
+
+		/* the fit would go further than the parameter's physical range lets it */
+		if (res->value[i] > res->hi[i] - 0.03 * span)
+			fprintf(f, "  # %s ends at its upper bound (%g)\n", res->name[i], res->hi[i]);
+		else if (res->value[i] < res->lo[i] + 0.03 * span)
+			fprintf(f, "  # %s ends at its lower bound (%g)\n", res->name[i], res->lo[i]);
+	}
+	fprintf(f, "  # at these values, against RIG.md's SMA13 composite rows:\n");
+	for (int k = 0; k < 3; k++) {
+		double e1 = 100 * (res->alpha_model[2 * k] / res->alpha_meas[2 * k] - 1);
+		double e3 = 100 * (res->alpha_model[2 * k + 1] / res->alpha_meas[2 * k + 1] - 1);
+
+		fprintf(f, "  #   10→%s °C: α 1/5 %+.1f %%, 3/5 %+.1f %%, R %.3f (RIG.md %.2f)\n",
+			intervals[k], e1, e3, res->R_model[k], res->R_meas[k]);
+	}
 }
 
 int tc_twin_calibration_write(const char *path, const struct tc_calib_result *res)
@@ -346,6 +391,7 @@ int tc_twin_calibration_write(const char *path, const struct tc_calib_result *re
 		fprintf(f, "    %s = %.6g;\n", name, res->value[i]);
 	}
 	fprintf(f, "  };\n");
+	calibration_residuals(f, res);
 	fputs(e, f);
 	if (fclose(f) != 0 || rename(tmp, path) < 0)
 		rc = tc_err(-EIO, "%s: cannot write", path);
