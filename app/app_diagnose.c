@@ -638,8 +638,11 @@ static void print_text(FILE *out, const struct diag_view *v, const char *twin_fl
 			json_number_value(json_object_get(r, "rmse_ue")), names[0] ? names : "none",
 			i + 1 == nh ? "   <- this run" : "");
 	}
-	fprintf(out, "(%d twin runs, %d of them for sensitivities at %g mm zones; %.1f s)\n", d->runs,
-		d->runs_fd, d->fd_zone_mm, d->wall_s);
+	if (d->runs_fd)
+		fprintf(out, "(%d twin runs, %d of them for sensitivities at %g mm zones; %.1f s)\n",
+			d->runs, d->runs_fd, d->fd_zone_mm, d->wall_s);
+	else
+		fprintf(out, "(%d twin runs, %.1f s)\n", d->runs, d->wall_s);
 }
 
 /* ---- the report's sections ------------------------------------------------------------------ */
