@@ -53,6 +53,19 @@ static const config_setting_t *group(const struct tc_cfg_ctx *cx, const config_s
 	return g;
 }
 
+/* An optional group: absent, it reads as an empty one (every value its default); present, every
+ * key in it must be one of known. */
+static int known_or_empty(const struct tc_cfg_ctx *cx, const config_setting_t **g,
+			  config_setting_t *empty, const char *const *known)
+{
+	if (*g)
+		return tc_cfg_only(cx, *g, known);
+	memset(empty, 0, sizeof(*empty));
+	empty->type = CONFIG_TYPE_GROUP;
+	*g = empty;
+	return 0;
+}
+
 /* "air" or a number >= 0 (W/(m²·K)). */
 static int parse_h(const struct tc_cfg_ctx *cx, const config_setting_t *g, const char *key,
 		   double def, double *out)
@@ -113,13 +126,7 @@ static int parse_dem(const struct tc_cfg_ctx *cx, const config_setting_t *g, str
 	double v;
 	char where[512];
 
-	if (!g) {
-		memset(&empty, 0, sizeof(empty));
-		empty.type = CONFIG_TYPE_GROUP;
-		g = &empty;
-	} else {
-		TRY(tc_cfg_only(cx, g, known));
-	}
+	TRY(known_or_empty(cx, &g, &empty, known));
 	TRY(tc_cfg_number(cx, g, "size_cut_mm", 0, 4.75, 0.5, 26.5, "mm", &v));
 	c->size_cut = v / 1000;
 	c->nsieve = (int)TC_ARRAY_SIZE(sieve);
@@ -175,13 +182,7 @@ static int parse_interlayer(const struct tc_cfg_ctx *cx, const config_setting_t 
 	config_setting_t empty;
 	double v;
 
-	if (!g) {
-		memset(&empty, 0, sizeof(empty));
-		empty.type = CONFIG_TYPE_GROUP;
-		g = &empty;
-	} else {
-		TRY(tc_cfg_only(cx, g, known));
-	}
+	TRY(known_or_empty(cx, &g, &empty, known));
 	TRY(tc_cfg_number(cx, g, "modulus_MPa", 0, 100, 0.01, 1e6, "MPa", &v));
 	c->il_modulus = v * 1e6;
 	TRY(tc_cfg_number(cx, g, "pb_modulus_MPa", 0, 450, 0.01, 1e6, "MPa", &v));
