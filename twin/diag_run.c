@@ -650,8 +650,8 @@ out:
 	return f->error < 0 ? NAN : ssr;
 }
 
-/* The parameters a fit of effect o takes: those the effect lets the diagnosis fit (at most
- * TC_DIAG_MAX_Q, and only those that move the prediction: sens says so when given). */
+/* The parameters a fit of effect o takes: the first nfit (0: all), at most TC_DIAG_MAX_Q; the
+ * callers drop those the prediction does not feel. */
 static int fit_params(const struct tc_effect_ops *o, int *out)
 {
 	int n = 0, nfit = o->nfit > 0 ? o->nfit : o->nparam;
@@ -846,7 +846,7 @@ static double cosine(const double *a, const double *b, size_t m)
  * cannot claim what the twin does not do. r0: the residual with base alone. shape (m) gets what
  * the effect at its defaults takes off r0. */
 static int screen(struct ctx *x, const struct trial *base, struct tc_diag_candidate *cd,
-		  const struct tc_effect_ops *o, const double *r0, double *shape, double sigma2)
+		  const struct tc_effect_ops *o, const double *r0, double *shape)
 {
 	size_t m = nres(x);
 	struct trial tr = *base;
@@ -921,7 +921,6 @@ static int screen(struct ctx *x, const struct trial *base, struct tc_diag_candid
 	if (ssr1 > ssr0)
 		ssr1 = ssr0;
 	cd->explained = ssr0 > 0 ? 1 - ssr1 / ssr0 : 0;
-	cd->score = (ssr0 - ssr1) / sigma2;
 out:
 	free(pred);
 	free(rd);
@@ -1003,7 +1002,7 @@ static int at_bound(const struct tc_diag_candidate *c)
 static int candidates(struct ctx *x, struct tc_diagnosis *d)
 {
 	size_t m = nres(x);
-	double *r0 = malloc(m * sizeof(double)), ssr0, sigma2;
+	double *r0 = malloc(m * sizeof(double)), ssr0;
 	double **shape = calloc(TC_DIAG_MAX_CAND, sizeof(double *));
 	int rc = 0, n = 0;
 
@@ -1011,9 +1010,6 @@ static int candidates(struct ctx *x, struct tc_diagnosis *d)
 		return -ENOMEM;
 	residual(x, x->base, r0);
 	ssr0 = ssq(r0, m);
-	sigma2 = ssr0 / (double)m; /* the baseline residual's variance (weighted: ~1 at the noise) */
-	if (sigma2 < 1)
-		sigma2 = 1;
 	for (int i = 0; i < tc_effect_count() && n < TC_DIAG_MAX_CAND; i++) {
 		const struct tc_effect_ops *o = tc_effect_at(i);
 		struct tc_diag_candidate *cd = &d->cand[n];
@@ -1028,7 +1024,7 @@ static int candidates(struct ctx *x, struct tc_diagnosis *d)
 			rc = -ENOMEM;
 			break;
 		}
-		rc = screen(x, &(struct trial){0}, cd, o, r0, shape[n], sigma2);
+		rc = screen(x, &(struct trial){0}, cd, o, r0, shape[n]);
 		if (rc < 0)
 			break;
 		logf_(x, "screened %-20s explains %5.1f %%", o->name, 100 * cd->explained);
@@ -1440,7 +1436,7 @@ int tc_diagnose(const char *path, const struct tc_diag_opts *o, struct tc_diagno
 {
 	struct tc_diagnosis *d = calloc(1, sizeof(*d));
 	struct ctx x = {.o = o};
-	double t0 = now_wall(), dummy;
+	double t0 = now_wall();
 	int rc;
 
 	if (!d)
@@ -1478,14 +1474,12 @@ int tc_diagnose(const char *path, const struct tc_diag_opts *o, struct tc_diagno
 	d->wall_s = now_wall() - t0;
 	/* keep what the problem points to */
 	if (rc >= 0) {
-		size_t bytes = x.n * (2 + 2 * (size_t)x.nch) * sizeof(double);
+		size_t bytes = x.n * (1 + 2 * (size_t)x.nch) * sizeof(double);
 		d->buf = malloc(bytes);
 		if (!d->buf) {
 			rc = -ENOMEM;
 		} else {
 			double *t = d->buf, *meas = t + x.n, *pred = meas + (size_t)x.nch * x.n;
-			double *res = pred + (size_t)x.nch * x.n;
-			(void)res;
 			memcpy(t, x.t, x.n * sizeof(double));
 			memcpy(meas, x.meas, (size_t)x.nch * x.n * sizeof(double));
 			memcpy(pred, x.base, (size_t)x.nch * x.n * sizeof(double));
@@ -1500,7 +1494,6 @@ int tc_diagnose(const char *path, const struct tc_diag_opts *o, struct tc_diagno
 			}
 		}
 	}
-	(void)dummy;
 	if (x.tw)
 		tc_twin_destroy(x.tw);
 	if (x.tw_s)

@@ -6,26 +6,26 @@
  * for themselves. The command (`tcrig diagnose`), its JSON, its history and its report sections
  * are in app/app_diagnose.c; this is the engine.
  *
- * Method (EFFECTS.md §2, with what this build does where it differs):
+ * Method (EFFECTS.md §2, with what this build does where it differs; README "Finding the missing
+ * physics" says why):
  *  0. The residual of every channel the twin predicts (strain gauges in µε, temperature sensors
  *     in °C), each channel weighted by its own noise σ (scan-to-scan scatter), so that strains
- *     and temperatures count alike; pre-whitened with the pooled AR(1) coefficient, n_eff the
- *     effective number of independent samples.
- *  1. The baseline: the effects the user enables for the diagnosis (--effects) have their
- *     parameters fitted to the session (GSL's trust-region nonlinear least squares); effects
- *     enabled in the configuration keep their configured parameters (a material's α(T) comes
- *     from its own calibration, not from the session being diagnosed).
- *  2. Screening: for each effect not enabled, the twin is run with the effect at its default
- *     parameters and with each parameter stepped (finite differences), and the linearised
- *     least-squares step from there gives the residual it could remove. Effects that only
- *     change what an instrument reports (the "measured" hook) are applied to the twin's true
- *     values without re-running the physics.
- *  3. Refit: the best candidates are fitted fully (trust-region LM from the screening estimate),
- *     ΔBIC = n_eff ln(SSR₁/SSR₀) + q ln n_eff; an effect is missing when ΔBIC < −6, it removes a
- *     real part of the residual, and its parameters are inside their bounds. A second and third
- *     effect are added while a joint fit still pays.
- *  4. Confounding: a candidate whose effect on the channels is (nearly) parallel to another's, or
- *     to a parameter of an enabled effect, is reported as confounded with it (|cos| > 0.95).
+ *     and temperatures count alike; each strain channel's zero is the measurement's mean over
+ *     the initial hold. Not pre-whitened: the baseline's AR(1) is the misfit's, not the noise's.
+ *  1. The baseline: the effects given with --effects or twin.conf's effects.calibrate have their
+ *     parameters fitted to the session (Levenberg–Marquardt in parameters scaled to their
+ *     bounds, GSL's linear algebra); other enabled effects keep their configured parameters.
+ *  2. Screening: each effect not enabled at its defaults and with each parameter stepped by 2 %
+ *     of its range (sensitivities on a coarser twin when the twin is finer than 12.5 mm), the
+ *     linearised least-squares step from there, and the twin run at that step. Effects that
+ *     only change what an instrument reports are applied to the twin's values without
+ *     re-running the physics.
+ *  3. Refit: the best three fitted fully; ΔBIC = n_eff ln(SSR₁/SSR₀) + q ln n_eff with n_eff
+ *     from the AR(1) of what the fit leaves. Missing when ΔBIC < −6, ≥ 10 % explained and
+ *     inside its bounds; then the others are screened again on top of the accepted ones (their
+ *     parameters free to move with them) and the best refitted jointly, up to three.
+ *  4. Confounding: candidates whose change of the channels at their defaults is nearly parallel
+ *     (|cos| > 0.95) are reported as confounded with each other.
  */
 #ifndef TC_TWIN_DIAGNOSE_H
 #define TC_TWIN_DIAGNOSE_H
@@ -58,7 +58,6 @@ struct tc_diag_candidate {
 	double p[16];			/* the effect's whole vector at the fit */
 	double explained;		/* fraction of the weighted residual SS it removes */
 	double delta_bic;		/* NaN if not refitted */
-	double score;			/* screening: SS removed / σ² (an LM statistic) */
 	double rmse_ue;			/* strain RMSE with it enabled at p (NaN if not refitted) */
 	int refitted, at_bound, accepted;
 	char confounded_with[160];	/* "alpha_T, gauge_drift" */
