@@ -120,7 +120,9 @@ class DiagnoseCase(TempDirTest):
         names = [c["effect"] for c in d["candidates"]]
         self.assertEqual(names[0], effect, "ranked %s" % names)
         self.assertEqual(d["missing"][:1], [effect], d["missing"])
-        self.assertGreater(d["rmse_ue"] + d["channels"]["T-free"]["rmse"], 0)
+        # the hidden effect shows: strains, or (sensor_lag) the temperatures, well above noise
+        worst = max(ch["rmse"] / ch["noise"] for ch in d["channels"].values())
+        self.assertGreater(worst, 2.0, d["channels"])
         d2 = self.diagnose(h5, "--effects", effect)
         fitted = d2["twin"]["calibrated"][effect]
         for k, v in params.items():
