@@ -81,6 +81,7 @@ make_config() { # DIR MIXTURE PROGRAM
 	rig=$1/rig.conf
 	# the simple truth model unless a row says otherwise (the shipped default is the twin)
 	edit "$rig" 'truth = "twin";' 'truth = "simple";'
+	edit "$rig" 'model = "twin";' 'model = "simple";'
 	edit "$rig" 'scan_rate_hz = 1.0;' 'scan_rate_hz = 0.05;'
 	edit "$rig" 'mixture = "SMA13";' "mixture = \"$2\";"
 	edit "$rig" 'program = "final-m20";' "program = \"$3\";"

@@ -32,6 +32,9 @@ class TempDirTest(unittest.TestCase):
     # The simulated gauges' truth model in the copied rig.conf: the shipped default is the
     # FDM-DEM twin; tests that are not about the twin use the fast 1-D "simple" model.
     TRUTH = "simple"
+    # The twin alongside (rig.twin.model): the shipped default is the twin itself; tests run
+    # the 1-D predictor unless they are about the twin alongside.
+    ALONGSIDE = "simple"
 
     def setUp(self):
         self.tmp = tempfile.mkdtemp(prefix="tcrig-test-")
@@ -40,6 +43,8 @@ class TempDirTest(unittest.TestCase):
         self.rig = os.path.join(self.cfgdir, "rig.conf")
         if self.TRUTH != "twin":
             self.edit("rig.conf", 'truth = "twin";', 'truth = "%s";' % self.TRUTH)
+        if self.ALONGSIDE != "twin":
+            self.edit("rig.conf", 'model = "twin";', 'model = "%s";' % self.ALONGSIDE)
 
     def tearDown(self):
         shutil.rmtree(self.tmp, ignore_errors=True)

@@ -138,14 +138,16 @@ class FullSimulatedTest(TempDirTest):
         import shutil
         cls.dir = tempfile.mkdtemp(prefix="tcrig-spine-")
         cls.session = os.path.join(cls.dir, "session.h5")
-        # the shipped configuration with the simple truth model, which this test recomputes
+        # the shipped configuration with the simple truth model, which this test recomputes,
+        # and the simple predictor alongside (the one the spine's flags are checked against)
         cfg = os.path.join(cls.dir, "config")
         shutil.copytree(os.path.join(os.path.dirname(TCRIG), "..", "config"), cfg)
         rig = os.path.join(cfg, "rig.conf")
         with open(rig, encoding="utf-8") as f:
             text = f.read()
         with open(rig, "w", encoding="utf-8") as f:
-            f.write(text.replace('truth = "twin";', 'truth = "simple";'))
+            f.write(text.replace('truth = "twin";', 'truth = "simple";')
+                    .replace('model = "twin";', 'model = "simple";'))
         t0 = time.monotonic()
         cls.proc = run(["run", "--sim", "--speed", "max", "--final", "-20", "-o", cls.session,
                         "-c", rig],

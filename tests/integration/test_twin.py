@@ -186,6 +186,34 @@ class TwinAsTruth(TempDirTest):
         self.assertIn("none.conf: cannot read the twin's configuration", p.stderr)
 
 
+class TwinAlongsideByDefault(TempDirTest):
+    """The shipped rig.conf: the simulated gauges sample the twin and the twin alongside is the
+    same twin, so a simulated test is coherent: no deviation flag, predictions on the gauges."""
+    TRUTH = "twin"
+    ALONGSIDE = "twin"
+
+    def test_shipped_default_raises_no_flag_and_predicts_every_gauge(self):
+        with open(self.rig, encoding="utf-8") as f:
+            self.assertIn('twin = { model = "twin";', f.read())
+        # the continuum gravel for speed (the shipped twin.conf is DEM)
+        self.edit("twin.conf", 'gravel_model = "dem";', 'gravel_model = "linear";')
+        out = self.path("s.h5")
+        p = run(["run", "--sim", "--speed", "max", "--final", "0", "--quiet", "-o", out, "-c",
+                 self.rig], check=0)
+        self.assertIn('twin "twin":', p.stderr)
+        with h5py.File(out, "r") as f:
+            kinds = [k.decode() for k in f["events"]["kind"]]
+            v = f["acq/values"][:, :5]
+            tw = f["twin/strain"][:]
+            self.assertEqual(f["twin/time"].shape[0], f["acq/time"].shape[0])
+        self.assertNotIn("deviation", kinds)
+        self.assertNotIn("alarm", kinds)
+        d = v - tw
+        # what parts them is the gauges' noise (0.5 µε) and the chamber's reading of the air
+        self.assertLess(np.sqrt(np.mean(d ** 2)), 1.0)
+        self.assertLess(np.abs(d).max(), 6.0)
+
+
 class TwinDem(TempDirTest):
     def test_small_dem_composite_from_an_empty_cache(self):
         """A coarse DEM (size cut 13.2 mm): the packing is made, cached, and used again."""
