@@ -42,10 +42,68 @@ static double servo(struct tw_dem *d, double s3, double step)
 	return worst;
 }
 
+#define MAX_SHEAR_STEPS 60000
+#define RECORD_EVERY 10
+#define MAX_RECORDS (MAX_SHEAR_STEPS / RECORD_EVERY)
+#define SLOW_STEP 2.5e-7  /* axial strain a step up to SLOW_UNTIL */
+#define FAST_STEP 2.5e-6  /* ... and beyond, after a smooth change over as much strain again */
+#define SLOW_UNTIL 2e-3
+#define START_STEPS 400   /* the platen speeds up from rest over these steps */
+
+/* The platen's axial strain a step. Moved at the fast rate from the start, the platen sends a
+ * stress wave through the sample: the deviator jumps by tens of kPa within 10⁻⁴ of strain, an
+ * inertial transient that an E50 at the lowest confinement was read from (568 MPa against
+ * ~100 at the others). Slow, and started from rest, the sample stays in equilibrium over the
+ * range E50 is read in. */
+static double platen_step(int it, double strain)
+{
+	double v = SLOW_STEP;
+
+	if (strain > 2 * SLOW_UNTIL)
+		v = FAST_STEP;
+	else if (strain > SLOW_UNTIL) {
+		double u = (strain - SLOW_UNTIL) / SLOW_UNTIL;
+
+		v = SLOW_STEP + (FAST_STEP - SLOW_STEP) * u * u * (3 - 2 * u);
+	}
+	if (it < START_STEPS)
+		v *= (double)(it + 1) / START_STEPS;
+	return v;
+}
+
+/* The peak deviator and E50, the secant to half of it, both on the curve smoothed over a
+ * few records (a running mean): the sampled deviator carries the packing's small jumps. */
+static void secant_at_half_peak(const double *q, const double *ea, int n, double *qpeak,
+				double *E50)
+{
+	enum { W = 8 };
+	double sum = 0;
+
+	*qpeak = 0;
+	*E50 = NAN;
+	for (int k = 0; k < n; k++) {
+		sum += q[k] - (k >= W ? q[k - W] : 0);
+		if (k >= W - 1 && sum / W > *qpeak)
+			*qpeak = sum / W;
+	}
+	sum = 0;
+	for (int k = 0; k < n; k++) {
+		sum += q[k] - (k >= W ? q[k - W] : 0);
+		if (k >= W - 1 && sum / W >= *qpeak / 2) {
+			double e = 0;
+
+			for (int j = k - W + 1; j <= k; j++)
+				e += ea[j];
+			*E50 = (sum / W) / (e / W);
+			return;
+		}
+	}
+}
+
 static int one_test(const struct tw_cfg *c, double side, double s3, struct tw_dem *d,
 		    double *qpeak, double *E50, FILE *log)
 {
-	double *rf = NULL, vs = 0, H0, q[4000], ea[4000];
+	double *rf = NULL, vs = 0, H0, q[MAX_RECORDS], ea[MAX_RECORDS];
 	int n, rc, nrec = 0;
 	gsl_rng *rng;
 
@@ -119,37 +177,26 @@ static int one_test(const struct tw_cfg *c, double side, double s3, struct tw_de
 	}
 	for (int i = 0; i < n; i++)
 		vs += 4.0 / 3 * M_PI * d->r[i] * d->r[i] * d->r[i];
-	/* shear: friction on, the platen down at a slow constant strain rate */
+	/* shear: friction on, the platen down, slowly while the sample is still near its elastic
+	 * range (where E50 is read), then faster to the peak and beyond */
 	d->mu = c->friction;
 	H0 = d->hi[2] - d->lo[2];
-	*qpeak = 0;
-	for (int it = 0; it < 40000; it++) {
-		double strain = (H0 - (d->hi[2] - d->lo[2])) / H0, s1, dq;
+	for (int it = 0; it < MAX_SHEAR_STEPS; it++) {
+		double strain = (H0 - (d->hi[2] - d->lo[2])) / H0, s1;
 
 		servo(d, s3, 2e-4 * rf[n - 1]);
-		d->hi[2] -= 2.5e-6 * H0;
+		d->hi[2] -= platen_step(it, strain) * H0;
 		tw_dem_step(d);
 		s1 = 0.5 * (wall_stress(d, 4) + wall_stress(d, 5));
-		dq = s1 - s3;
-		if (it % 10 == 0 && nrec < 4000) {
-			q[nrec] = dq;
+		if (it % RECORD_EVERY == 0 && nrec < MAX_RECORDS) {
+			q[nrec] = s1 - s3;
 			ea[nrec] = strain;
 			nrec++;
 		}
-		if (dq > *qpeak)
-			*qpeak = dq;
 		if (strain > 0.08)
 			break;
 	}
-	/* E50: the secant to half the peak (smoothed over a few records) */
-	*E50 = NAN;
-	for (int k = 3; k < nrec; k++) {
-		double qs = (q[k] + q[k - 1] + q[k - 2] + q[k - 3]) / 4;
-		if (qs >= *qpeak / 2) {
-			*E50 = qs / ((ea[k] + ea[k - 3]) / 2);
-			break;
-		}
-	}
+	secant_at_half_peak(q, ea, nrec, qpeak, E50);
 	if (log)
 		fprintf(log, "tcrig: twin: triaxial at %.1f kPa: %d particles, porosity %.3f, peak "
 			     "deviator %.1f kPa, E50 %.1f MPa\n",

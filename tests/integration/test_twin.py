@@ -186,6 +186,38 @@ class TwinAsTruth(TempDirTest):
         self.assertIn("none.conf: cannot read the twin's configuration", p.stderr)
 
 
+class TwinTriaxial(TempDirTest):
+    def test_triaxial_reports_a_quasi_static_modulus_and_its_envelope(self):
+        """A coarse packing (13.2 mm cut, ~500 spheres) for speed: three tests at the study's
+        confining stresses, their peaks on the Mohr-Coulomb line it reports."""
+        p = run(["twin", "--rig", self.rig, "--triaxial", "--size-cut", "13.2", "--json"],
+                check=0)
+        o = json.loads(p.stdout)
+        tests = o["tests"]
+        self.assertEqual([t["confining_kPa"] for t in tests], [27.6, 68.9, 103.4])
+        peaks = [t["peak_deviator_kPa"] for t in tests]
+        self.assertLess(peaks[0], peaks[1])
+        self.assertLess(peaks[1], peaks[2])
+        # σ1 = N σ3 + 2 c √N with sin φ = (N - 1) / (N + 1): the reported φ and c give the
+        # peaks back (a least-squares line through three points: within a few kPa)
+        sphi = np.sin(np.radians(o["friction_deg"]))
+        N = (1 + sphi) / (1 - sphi)
+        for t in tests:
+            s3 = t["confining_kPa"]
+            s1 = N * s3 + 2 * o["cohesion_kPa"] * np.sqrt(N)
+            self.assertAlmostEqual(s1 - s3, t["peak_deviator_kPa"], delta=12.0)
+        self.assertGreater(o["friction_deg"], 20.0)
+        self.assertLess(o["friction_deg"], 40.0)
+        # a granular sample stiffens with confinement; E50 read from the platen's start-up
+        # transient (the deviator jumping within 10^-4 of strain) made the lowest confinement's
+        # the largest (100 against 70 MPa here, 568 against 98 at the default cut)
+        E = [t["E_MPa"] for t in tests]
+        self.assertTrue(all(e > 0 for e in E), E)
+        self.assertLess(E[0], 1.2 * E[1])
+        self.assertLess(E[0], 1.2 * E[2])
+        self.assertIn("E50", p.stderr)
+
+
 class TwinAlongsideByDefault(TempDirTest):
     """The shipped rig.conf: the simulated gauges sample the twin and the twin alongside is the
     same twin, so a simulated test is coherent: no deviation flag, predictions on the gauges."""
