@@ -43,12 +43,12 @@ static double servo(struct tw_dem *d, double s3, double step)
 }
 
 #define MAX_SHEAR_STEPS 60000
-#define RECORD_EVERY 10
-#define MAX_RECORDS (MAX_SHEAR_STEPS / RECORD_EVERY)
-#define SLOW_STEP 2.5e-7  /* axial strain a step up to SLOW_UNTIL */
-#define FAST_STEP 2.5e-6  /* ... and beyond, after a smooth change over as much strain again */
-#define SLOW_UNTIL 2e-3
-#define START_STEPS 400   /* the platen speeds up from rest over these steps */
+#define RECORD_EVERY	10
+#define MAX_RECORDS	(MAX_SHEAR_STEPS / RECORD_EVERY)
+#define SLOW_STEP	2.5e-7 /* axial strain a step up to SLOW_UNTIL */
+#define FAST_STEP	2.5e-6 /* ... and beyond, after a smooth change over as much strain again */
+#define SLOW_UNTIL	2e-3
+#define START_STEPS	400 /* the platen speeds up from rest over these steps */
 
 /* The platen's axial strain a step. Moved at the fast rate from the start, the platen sends a
  * stress wave through the sample: the deviator jumps by tens of kPa within 10⁻⁴ of strain, an
@@ -100,8 +100,8 @@ static void secant_at_half_peak(const double *q, const double *ea, int n, double
 	}
 }
 
-static int one_test(const struct tw_cfg *c, double side, double s3, struct tw_dem *d,
-		    double *qpeak, double *E50, FILE *log)
+static int one_test(const struct tw_cfg *c, double side, double s3, struct tw_dem *d, double *qpeak,
+		    double *E50, FILE *log)
 {
 	double *rf = NULL, vs = 0, H0, q[MAX_RECORDS], ea[MAX_RECORDS];
 	int n, rc, nrec = 0;
@@ -134,7 +134,8 @@ static int one_test(const struct tw_cfg *c, double side, double s3, struct tw_de
 				for (int j = 0; j < placed && ok; j++) {
 					double dd = 0, rr = ri + 0.5 * rf[j];
 					for (int k = 0; k < 3; k++)
-						dd += (p[k] - d->x[3 * j + k]) * (p[k] - d->x[3 * j + k]);
+						dd += (p[k] - d->x[3 * j + k]) *
+						      (p[k] - d->x[3 * j + k]);
 					ok = dd >= rr * rr;
 				}
 				if (ok) {
@@ -147,7 +148,8 @@ static int one_test(const struct tw_cfg *c, double side, double s3, struct tw_de
 				gsl_rng_free(rng);
 				free(rf);
 				tw_dem_free(d);
-				return tc_err(-EAGAIN, "triaxial: cannot place the sample's particles");
+				return tc_err(-EAGAIN,
+					      "triaxial: cannot place the sample's particles");
 			}
 		}
 	}
@@ -198,8 +200,9 @@ static int one_test(const struct tw_cfg *c, double side, double s3, struct tw_de
 	}
 	secant_at_half_peak(q, ea, nrec, qpeak, E50);
 	if (log)
-		fprintf(log, "tcrig: twin: triaxial at %.1f kPa: %d particles, porosity %.3f, peak "
-			     "deviator %.1f kPa, E50 %.1f MPa\n",
+		fprintf(log,
+			"tcrig: twin: triaxial at %.1f kPa: %d particles, porosity %.3f, peak "
+			"deviator %.1f kPa, E50 %.1f MPa\n",
 			s3 / 1e3, n, 1 - vs / (side * side * H0), *qpeak / 1e3, *E50 / 1e6);
 	free(rf);
 	return n;
@@ -236,7 +239,8 @@ int tc_twin_triaxial(const struct tc_config *rig, const struct tc_twin_opts *o,
 	/* the median: the lowest confinement's secant is the noisiest */
 	{
 		double a = res->E_MPa[0], b = res->E_MPa[1], cc = res->E_MPa[2];
-		res->E_mean_MPa = a > b ? (b > cc ? b : (a > cc ? cc : a)) : (a > cc ? a : (b > cc ? cc : b));
+		res->E_mean_MPa =
+		    a > b ? (b > cc ? b : (a > cc ? cc : a)) : (a > cc ? a : (b > cc ? cc : b));
 	}
 	(void)Esum;
 	gsl_fit_linear(x, 1, y, 1, 3, &c0, &c1, &cov00, &cov01, &cov11, &ss);
