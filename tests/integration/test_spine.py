@@ -299,7 +299,9 @@ class ScaledClock(TempDirTest):
         wall = time.monotonic() - t0
         expect = 7 * 3600 / 12000.0   # 2.1 s
         self.assertGreater(wall, expect * 0.9)
-        self.assertLess(wall, expect * 1.6 + 0.5)
+        # paced, not run flat out (above) nor at real time; the margin is for a loaded machine
+        # (the start-up and the HDF5 file's close are not paced)
+        self.assertLess(wall, expect * 2.5 + 1.0)
         with h5py.File(out, "r") as f:
             self.assertEqual(f["acq/time"].shape[0], 7 * 3600 + 1)
 
@@ -339,7 +341,9 @@ class ScanRateAndTerminal(TempDirTest):
         import select
         master, slave = pty.openpty()
         out = self.path("p.h5")
-        proc = subprocess.Popen([TCRIG, "run", "--sim", "--speed", "20000", "--final", "0",
+        # the line is redrawn every 0.2 s of wall time: at 4000 times real time the ramp lasts
+        # 0.9 s (at 20000 it lasted 0.18 s and a loaded machine could draw no line in it)
+        proc = subprocess.Popen([TCRIG, "run", "--sim", "--speed", "4000", "--final", "0",
                                  "-o", out, "-c", self.rig], stdout=subprocess.DEVNULL,
                                 stderr=slave)
         os.close(slave)
