@@ -51,6 +51,10 @@ struct ctx {
 	double *meas;		 /* nch x n, channel-major */
 	double *base;		 /* baseline prediction, nch x n */
 	double *rows;		 /* tc_twin_run output, n x nch */
+	double *rows_T;		 /* ... and the instruments' own temperatures, n x nch */
+	/* those temperatures (nch x n) of the last run, the baseline's and tw_s's baseline's:
+	 * what the measured-value effects act with */
+	double *T_last, *T_base, *T_base_s;
 	double rho;
 	int runs, runs_s;
 	/* calibration */
@@ -169,7 +173,11 @@ static int sample(struct ctx *x, double step_s)
 	x->meas = malloc((size_t)x->nch * k * sizeof(double));
 	x->base = malloc((size_t)x->nch * k * sizeof(double));
 	x->rows = malloc((size_t)x->nch * k * sizeof(double));
-	if (!x->t || !x->air || !x->meas || !x->base || !x->rows)
+	x->rows_T = malloc((size_t)x->nch * k * sizeof(double));
+	x->T_last = malloc((size_t)x->nch * k * sizeof(double));
+	x->T_base = malloc((size_t)x->nch * k * sizeof(double));
+	if (!x->t || !x->air || !x->meas || !x->base || !x->rows || !x->rows_T || !x->T_last ||
+	    !x->T_base)
 		return -ENOMEM;
 	for (size_t i = 0; i < k; i++) {
 		x->t[i] = s->time[x->idx[i]];
@@ -208,7 +216,7 @@ static int set_trial(struct ctx *x, const struct trial *tr, int enable)
 static int run_twin(struct ctx *x, double *pred)
 {
 	struct tc_twin_result res;
-	int rc = tc_twin_run(model(x), x->t, x->air, x->n, x->rows, &res);
+	int rc = tc_twin_run_T(model(x), x->t, x->air, x->n, x->rows, x->rows_T, &res);
 
 	x->runs++;
 	if (model(x) == x->tw_s)
@@ -219,9 +227,14 @@ static int run_twin(struct ctx *x, double *pred)
 		int strain = x->cfg.ch[c].kind == TC_CH_STRAIN;
 		double z = strain ? x->rows[c] : 0.0;
 
-		for (size_t i = 0; i < x->n; i++)
+		for (size_t i = 0; i < x->n; i++) {
 			pred[(size_t)c * x->n + i] = x->rows[i * (size_t)x->nch + c] - z;
+			x->T_last[(size_t)c * x->n + i] = x->rows_T[i * (size_t)x->nch + c];
+		}
 	}
+	if (pred == x->base || pred == x->base_s)
+		memcpy(pred == x->base ? x->T_base : x->T_base_s, x->T_last,
+		       (size_t)x->nch * x->n * sizeof(double));
 	remove_offsets(x, pred);
 	return 0;
 }
@@ -255,9 +268,10 @@ static int measured_only(const struct tc_effect_ops *o)
 	return o->hooks == TC_HOOK_MEASURED;
 }
 
-/* Applies a measured-value effect to a prediction, as the twin does after its physics. */
+/* Applies a measured-value effect to a prediction, as the twin does after its physics, with
+ * the instruments' own temperatures T (nch x n) of the run that made it. */
 static void apply_measured(const struct ctx *x, const struct tc_effect_ops *o, const double *p,
-			   double *pred)
+			   double *pred, const double *T)
 {
 	double state[TC_MAX_CH][16];
 
@@ -274,10 +288,9 @@ static void apply_measured(const struct ctx *x, const struct tc_effect_ops *o, c
 			r.channel = c;
 			r.t_s = x->t[i];
 			r.dt_s = i ? x->t[i] - x->t[i - 1] : 0;
-			r.T_C = r.is_strain ? (ch->partner_idx >= 0
-						       ? x->base[(size_t)ch->partner_idx * x->n + i]
-						       : x->air[i])
-					    : *v;
+			r.T_C = T[(size_t)c * x->n + i];
+			if (!isfinite(r.T_C))
+				r.T_C = x->air[i];
 			r.T0_C = x->cfg.program.initial_C;
 			r.value = *v;
 			r.state = state[c];
@@ -292,6 +305,7 @@ static void apply_measured(const struct ctx *x, const struct tc_effect_ops *o, c
 static int predict_trial(struct ctx *x, const struct trial *tr, double *pred)
 {
 	struct trial phys = {0}, meas = {0};
+	const double *T = x->sens && x->tw_s ? x->T_base_s : x->T_base;
 	int rc = 0;
 
 	for (int k = 0; k < tr->n; k++) {
@@ -307,12 +321,13 @@ static int predict_trial(struct ctx *x, const struct trial *tr, double *pred)
 		set_trial(x, &phys, 0);
 		if (rc < 0)
 			return rc;
+		T = x->T_last;
 	} else {
 		memcpy(pred, x->sens && x->tw_s ? x->base_s : x->base,
 		       (size_t)x->nch * x->n * sizeof(double));
 	}
 	for (int k = 0; k < meas.n; k++)
-		apply_measured(x, meas.ops[k], meas.p[k], pred);
+		apply_measured(x, meas.ops[k], meas.p[k], pred, T);
 	if (meas.n)
 		remove_offsets(x, pred);
 	return 0;
@@ -1410,7 +1425,8 @@ static int setup(struct ctx *x, const char *path, struct tc_diagnosis *d)
 		if (rc < 0)
 			return tc_err_prefix(rc, "the twin at %g mm for the sensitivities", fd_zone);
 		x->base_s = malloc((size_t)x->nch * x->n * sizeof(double));
-		if (!x->base_s)
+		x->T_base_s = malloc((size_t)x->nch * x->n * sizeof(double));
+		if (!x->base_s || !x->T_base_s)
 			return -ENOMEM;
 	}
 	d->fd_zone_mm = x->tw_s ? fd_zone : info.zone_mm;
@@ -1499,6 +1515,7 @@ int tc_diagnose(const char *path, const struct tc_diag_opts *o, struct tc_diagno
 	if (x.tw_s)
 		tc_twin_destroy(x.tw_s);
 	free(x.base_s);
+	free(x.T_base_s);
 	tc_config_free(&x.cfg);
 	tc_session_free(x.s);
 	free(x.idx);
@@ -1507,6 +1524,9 @@ int tc_diagnose(const char *path, const struct tc_diag_opts *o, struct tc_diagno
 	free(x.meas);
 	free(x.base);
 	free(x.rows);
+	free(x.rows_T);
+	free(x.T_last);
+	free(x.T_base);
 	if (rc < 0) {
 		tc_diagnosis_free(d);
 		return rc;

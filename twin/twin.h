@@ -67,6 +67,10 @@ int tc_twin_advance(struct tc_twin_model *tw, double t, double air_C);
  * own steps (twin.step_s, twin.max_dT_C) the values are extrapolated linearly from its last
  * two steps. */
 void tc_twin_values(const struct tc_twin_model *tw, double *v);
+/* Each channel's own true temperature at the last advance, what its instrument's errors
+ * follow (the measured-value effects): a strain gauge's is the side face's at its depth and
+ * mid-length, a sensor's its true reading, the chamber's the air. */
+void tc_twin_instrument_T(const struct tc_twin_model *tw, double *T);
 double tc_twin_time(const struct tc_twin_model *tw);
 
 /* ---- a whole history ---------------------------------------------------------------------- */
@@ -87,6 +91,10 @@ struct tc_twin_result {
  * hold, ε_t, T_t means over the last alpha_baseline_s of the history. */
 int tc_twin_run(struct tc_twin_model *tw, const double *t, const double *air, size_t n, double *out,
 		struct tc_twin_result *res);
+/* The same, with each row's instruments' own temperatures (tc_twin_instrument_T) in out_T
+ * (n rows of nch; NULL: none). */
+int tc_twin_run_T(struct tc_twin_model *tw, const double *t, const double *air, size_t n,
+		  double *out, double *out_T, struct tc_twin_result *res);
 /* The rig's program as an air history at 1 s (the setpoint), n = duration + 1. */
 int tc_twin_program_history(const struct tc_config *rig, double **t, double **air, size_t *n);
 

@@ -395,6 +395,7 @@ struct tw_specimen {
 	double theta_now[TC_MAX_CH], theta_prev[TC_MAX_CH];
 	double t_th_prev;
 	double T_sensor[TC_MAX_CH], T_sensor_prev[TC_MAX_CH];
+	double T_gauge[TC_MAX_CH], T_gauge_prev[TC_MAX_CH]; /* at each gauge, on the side face */
 	long iterations;
 	int steps;
 	int rc;
@@ -417,6 +418,7 @@ struct tw_model {
 	/* measured hooks' state */
 	double *meas_state;
 	double last_values[TC_MAX_CH];
+	double last_T_own[TC_MAX_CH]; /* each channel's own true temperature, at the same time */
 	double t_last_values;
 	/* workers */
 	pthread_t thr[2];

@@ -179,13 +179,35 @@ static double sensor_T(const struct tw_specimen *sp, int where)
 	return tw_thermal_at(th, 0, 0, th->nz - 1);
 }
 
+/* A strain gauge's own temperature: the side face at mid-length, at the gauge's depth
+ * (between the two node layers around it), what its thermal output follows. */
+static double gauge_T(const struct tw_specimen *sp, double depth)
+{
+	const struct tw_thermal *th = &sp->th;
+	int nzg = sp->Hg > 0 ? (int)lround(sp->Hg / th->dz) : 0, nzb = th->nz - 1 - nzg;
+	double z = (1 - depth) * nzb;
+	int k = (int)floor(z);
+	double f;
+
+	if (k >= nzb)
+		k = nzb - 1;
+	if (k < 0)
+		k = 0;
+	f = z - k;
+	return (1 - f) * tw_thermal_at(th, 0, th->ny - 1, nzg + k) +
+	       f * tw_thermal_at(th, 0, th->ny - 1, nzg + k + 1);
+}
+
 static void specimen_sample(struct tw_specimen *sp)
 {
 	memcpy(sp->theta_prev, sp->theta_now, sizeof(sp->theta_now));
 	memcpy(sp->T_sensor_prev, sp->T_sensor, sizeof(sp->T_sensor));
+	memcpy(sp->T_gauge_prev, sp->T_gauge, sizeof(sp->T_gauge));
 	section_proxy(sp, sp->theta_now);
 	for (int i = 0; i < sp->ns; i++)
 		sp->T_sensor[i] = sensor_T(sp, sp->s[i].where);
+	for (int g = 0; g < sp->ng; g++)
+		sp->T_gauge[g] = gauge_T(sp, sp->g[g].depth);
 }
 
 /* What a gauge reads between mechanics steps: its value at the last step plus its
@@ -607,9 +629,10 @@ static void compute_values(struct tw_model *m, double t, double *v)
 {
 	const struct tc_config *rig = m->rig;
 	double dt_th = m->cfg.thermal_dt, dt_read = t - m->t_last_values;
+	double *T_own = m->last_T_own; /* each channel's own true temperature, for the hooks */
 
 	for (int i = 0; i < rig->nch; i++)
-		v[i] = NAN;
+		v[i] = T_own[i] = NAN;
 	for (int s = 0; s < m->nsp; s++) {
 		struct tw_specimen *sp = &m->sp[s];
 		double f = (t - m->t_th) / dt_th; /* extrapolation beyond the last thermal step */
@@ -618,6 +641,8 @@ static void compute_values(struct tw_model *m, double t, double *v)
 			double th = sp->theta_now[g] + f * (sp->theta_now[g] - sp->theta_prev[g]);
 
 			v[sp->g[g].ch] = carried_value(sp, g, th);
+			T_own[sp->g[g].ch] =
+				sp->T_gauge[g] + f * (sp->T_gauge[g] - sp->T_gauge_prev[g]);
 		}
 		for (int k = 0; k < sp->ns; k++) {
 			double T = sp->T_sensor[k];
@@ -626,12 +651,12 @@ static void compute_values(struct tw_model *m, double t, double *v)
 				T = m->air; /* the top surface is at the air */
 			else
 				T += f * (sp->T_sensor[k] - sp->T_sensor_prev[k]);
-			v[sp->s[k].ch] = T;
+			v[sp->s[k].ch] = T_own[sp->s[k].ch] = T;
 		}
 	}
 	for (int i = 0; i < rig->nch; i++)
 		if (rig->ch[i].kind == TC_CH_TEMPERATURE && strcmp(rig->ch[i].specimen, "chamber") == 0)
-			v[i] = m->air;
+			v[i] = T_own[i] = m->air;
 	/* the measured-value hooks */
 	for (int k = 0; k < m->neff; k++) {
 		const struct tc_effect_ops *o = m->eff[k];
@@ -641,7 +666,6 @@ static void compute_values(struct tw_model *m, double t, double *v)
 			continue;
 		for (int i = 0; i < rig->nch; i++) {
 			struct tc_reading_ctx r = {0};
-			int partner = rig->ch[i].partner_idx;
 
 			if (!isfinite(v[i]))
 				continue;
@@ -649,7 +673,9 @@ static void compute_values(struct tw_model *m, double t, double *v)
 			r.channel = i;
 			r.t_s = t;
 			r.dt_s = dt_read;
-			r.T_C = r.is_strain ? (partner >= 0 ? v[partner] : m->air) : v[i];
+			/* the instrument's own true temperature: not its partner sensor's, nor a
+			 * reading an earlier hook has changed (a lagging sensor) */
+			r.T_C = isfinite(T_own[i]) ? T_own[i] : m->air;
 			r.T0_C = m->T0;
 			r.value = v[i];
 			r.state = m->meas_state + (size_t)i * 64 + 8 * k;
@@ -664,6 +690,13 @@ void tc_twin_values(const struct tc_twin_model *tw, double *v)
 	const struct tw_model *m = (const struct tw_model *)tw;
 
 	memcpy(v, m->last_values, (size_t)m->rig->nch * sizeof(double));
+}
+
+void tc_twin_instrument_T(const struct tc_twin_model *tw, double *T)
+{
+	const struct tw_model *m = (const struct tw_model *)tw;
+
+	memcpy(T, m->last_T_own, (size_t)m->rig->nch * sizeof(double));
 }
 
 double tc_twin_time(const struct tc_twin_model *tw)
@@ -767,6 +800,12 @@ static double window_mean(const double *t, const double *out, size_t n, int nch,
 int tc_twin_run(struct tc_twin_model *tw, const double *t, const double *air, size_t n, double *out,
 		struct tc_twin_result *res)
 {
+	return tc_twin_run_T(tw, t, air, n, out, NULL, res);
+}
+
+int tc_twin_run_T(struct tc_twin_model *tw, const double *t, const double *air, size_t n,
+		  double *out, double *out_T, struct tc_twin_result *res)
+{
 	struct tw_model *m = (struct tw_model *)tw;
 	const struct tc_config *rig = m->rig;
 	int nch = rig->nch, rc;
@@ -785,6 +824,8 @@ int tc_twin_run(struct tc_twin_model *tw, const double *t, const double *air, si
 		rc = tc_twin_advance(tw, t[i], air[i]);
 		if (rc >= 0)
 			tc_twin_values(tw, buf + i * nch);
+		if (rc >= 0 && out_T)
+			tc_twin_instrument_T(tw, out_T + i * nch);
 	}
 	if (rc >= 0 && res) {
 		double t_end = t[n - 1];

@@ -258,6 +258,30 @@ class Cases(DiagnoseCase):
                 self.assertLess(d2["rmse_ue"], 0.2 * d["rmse_ue"])
 
 
+class InstrumentTemperature(DiagnoseCase):
+    def test_a_gauge_s_thermal_output_follows_its_own_temperature(self):
+        """gauge_thermal acts with the gauge's own temperature (the side face at its depth),
+        which lags the air behind a film, not with its partner sensor's reading (the top
+        sensor reads the air): the apparent strain is β (T_gauge - T0), warmer than the air."""
+        film = {"film": {"resistance_m2K_kW": 150.0}}
+        beta = -12.0
+        a = self.session("film", film, final=0)
+        b = self.session("film-gt", dict(film, gauge_thermal={"beta_ue_C": beta}), final=0)
+        with h5py.File(a, "r") as f:
+            va, t = f["acq/values"][:], f["acq/time"][:]
+        with h5py.File(b, "r") as f:
+            vb = f["acq/values"][:]
+        # the same seed, the same noise: the difference is the thermal output alone
+        T_own = (vb[:, 0] - va[:, 0]) / beta          # free-1/5, °C from the start
+        air = va[:, 8] - 10.0                          # T-air, as recorded
+        late_ramp = (t > 10800 + 1800) & (t <= 10800 + 3600)
+        lag = (T_own[late_ramp] - air[late_ramp]).mean()
+        self.assertGreater(lag, 0.3)                   # behind the film, warmer than the air
+        self.assertLess(lag, 5.0)
+        end = t > t[-1] - 600                          # 3 h into the hold: caught up
+        self.assertAlmostEqual((T_own[end] - air[end]).mean(), 0.0, delta=0.1)
+
+
 class Command(DiagnoseCase):
     def test_text_report_and_history(self):
         h5 = self.session("relax", {"relaxation": HIDDEN["relaxation"]})

@@ -24,6 +24,14 @@ static void load(struct tc_config *cfg)
 	assert_int_equal(tc_config_load(cfg, "config/rig.conf"), 0);
 }
 
+/* The shipped rig's twin alongside, with the 1-D predictor in place of the FDM-DEM twin its
+ * default names: these tests are about the thread that runs it, not the model. */
+static void load_twin_cfg(struct tc_twin_cfg *tc, const struct tc_config *cfg)
+{
+	assert_int_equal(tc_twin_cfg_load(tc, cfg), 0);
+	tc_strlcpy(tc->model, "simple", sizeof(tc->model));
+}
+
 static void predictions_equal_the_model_run_directly(void **state)
 {
 	struct tc_config cfg;
@@ -36,7 +44,8 @@ static void predictions_equal_the_model_run_directly(void **state)
 	(void)state;
 	load(&cfg);
 	assert_int_equal(tc_twin_cfg_load(&tc, &cfg), 0);
-	assert_string_equal(tc.model, "simple");
+	assert_string_equal(tc.model, "twin"); /* the shipped default: the twin itself */
+	load_twin_cfg(&tc, &cfg);
 	/* no horizon: the twin steps only where it has the reading (with one, it holds the last
 	 * reading over the horizon, and the result depends on when the thread runs) */
 	tc.horizon_s = 0;
@@ -79,7 +88,7 @@ static void it_runs_ahead_by_the_horizon_and_no_further(void **state)
 
 	(void)state;
 	load(&cfg);
-	assert_int_equal(tc_twin_cfg_load(&tc, &cfg), 0);
+	load_twin_cfg(&tc, &cfg);
 	tc.horizon_s = 10;
 	assert_int_equal(tc_twin_start(&tw, &tc, &cfg, 1.0, 0), 0);
 	tc_twin_push_air(tw, 0, 10.0);
@@ -109,7 +118,7 @@ static void a_full_queue_refuses_and_counts(void **state)
 
 	(void)state;
 	load(&cfg);
-	assert_int_equal(tc_twin_cfg_load(&tc, &cfg), 0);
+	load_twin_cfg(&tc, &cfg);
 	tc.queue = 16;
 	tc.horizon_s = 0;
 	assert_int_equal(tc_twin_start(&tw, &tc, &cfg, 1.0, 0), 0);

@@ -35,6 +35,8 @@ static void drive(const struct tc_config *cfg, int pause_us, double *out)
 	int k = 0;
 
 	assert_int_equal(tc_twin_cfg_load(&tc, cfg), 0);
+	/* the 1-D predictor (the shipped default is the FDM-DEM twin): this is about the thread */
+	tc_strlcpy(tc.model, "simple", sizeof(tc.model));
 	assert_true(tc.horizon_s > 0); /* the configured horizon: a blocking twin ignores it */
 	assert_int_equal(tc_twin_start(&tw, &tc, cfg, 1.0, 1), 0);
 	for (int s = 0; s < NSTEP; s++) {
@@ -99,6 +101,7 @@ static void a_blocking_twin_loses_no_reading(void **state)
 	(void)state;
 	assert_int_equal(tc_config_load(&cfg, "config/rig.conf"), 0);
 	assert_int_equal(tc_twin_cfg_load(&tc, &cfg), 0);
+	tc_strlcpy(tc.model, "simple", sizeof(tc.model));
 	tc.queue = 16;
 	assert_int_equal(tc_twin_start(&tw, &tc, &cfg, 1.0, 1), 0);
 	/* far more readings than the queue holds, before any scan asks */
