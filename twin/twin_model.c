@@ -624,6 +624,15 @@ int tc_twin_advance(struct tc_twin_model *tw, double t, double air)
 	return 0;
 }
 
+/* Whether the top face is held at the air (no film between): its sensor then reads the air
+ * now, not as of the last heat step. */
+static int top_at_air(const struct tw_specimen *sp)
+{
+	const struct tw_thermal *th = &sp->th;
+
+	return th->fixed[(size_t)(th->nz - 1) * th->nx * th->ny] != 0;
+}
+
 /* True values at t from the last steps, then what the instruments make of them. */
 static void compute_values(struct tw_model *m, double t, double *v)
 {
@@ -647,8 +656,8 @@ static void compute_values(struct tw_model *m, double t, double *v)
 		for (int k = 0; k < sp->ns; k++) {
 			double T = sp->T_sensor[k];
 
-			if (sp->s[k].where == 0)
-				T = m->air; /* the top surface is at the air */
+			if (sp->s[k].where == 0 && top_at_air(sp))
+				T = m->air; /* the top surface is at the air (no film) */
 			else
 				T += f * (sp->T_sensor[k] - sp->T_sensor_prev[k]);
 			v[sp->s[k].ch] = T_own[sp->s[k].ch] = T;

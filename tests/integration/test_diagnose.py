@@ -280,6 +280,9 @@ class InstrumentTemperature(DiagnoseCase):
         self.assertLess(lag, 5.0)
         end = t > t[-1] - 600                          # 3 h into the hold: caught up
         self.assertAlmostEqual((T_own[end] - air[end]).mean(), 0.0, delta=0.1)
+        # the top surface behind the same film: its sensor lags the air too
+        top = va[:, 5] - 10.0                          # T-free
+        self.assertGreater((top[late_ramp] - air[late_ramp]).mean(), 0.3)
 
 
 class Command(DiagnoseCase):
