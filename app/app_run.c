@@ -427,6 +427,18 @@ void tc_run_opts_init(struct tc_run_opts *o)
 	o->final_C = NAN;
 }
 
+/* Whether nothing outside the process keeps the pace: simulated or recorded gauges, and a
+ * simulated chamber or none (core.h, loop.may_slip). */
+static int runs_on_its_own(const struct tc_run *r, const struct tc_run_opts *o)
+{
+	static const char *const own_sources[] = {"sim", "session", "candump", NULL};
+	int own = 0;
+
+	for (int i = 0; own_sources[i]; i++)
+		own |= strcmp(r->cfg.source, own_sources[i]) == 0;
+	return own && (o->no_chamber || strcmp(r->cfg.chamber.driver, "sim") == 0);
+}
+
 static int setup(struct tc_run *r)
 {
 	const struct tc_run_opts *o = &r->opts;
@@ -495,6 +507,7 @@ static int setup(struct tc_run *r)
 	rc = tc_source_open(&r->src, r->cfg.source, &r->cfg);
 	if (rc < 0)
 		return tc_err_prefix(rc, "source \"%s\"", r->cfg.source);
+	r->loop.may_slip = runs_on_its_own(r, o);
 	fill_meta(&r->cfg, &meta, o->with_raw);
 	return tc_session_create(&r->w, o->out, &meta, r->cfg.text);
 }
@@ -575,6 +588,13 @@ static void finish(struct tc_run *r)
 		 r->cfg.program.initial_C, r->cfg.program.final_C);
 	if (!r->opts.no_summary)
 		tc_summary_print(stdout, &sum, title);
+	if (r->opts.quiet < 2 && r->clock.mode == TC_CLOCK_SCALED && r->clock.slipped > 0) {
+		double wall = r->metrics.t / r->clock.speed + r->clock.slipped / r->clock.speed;
+		fprintf(stderr,
+			"tcrig: info: the machine could not keep --speed %g: the clock waited %.0f s "
+			"of session time for the work (about %.0f times real time)\n",
+			r->clock.speed, r->clock.slipped, wall > 0 ? r->metrics.t / wall : 0.0);
+	}
 	if (r->opts.quiet < 2 && (r->src.stats.missing || r->src.stats.bad_frames ||
 				  r->src.stats.lost_frames || r->src.stats.unknown_ids))
 		fprintf(stderr,

@@ -352,13 +352,13 @@ void tc_twin_note_lead(struct tc_twin *tw, double scan_t)
 
 void tc_twin_finish(struct tc_twin *tw, double t)
 {
-	int64_t need = (int64_t)ceil(t / tw->period - 1e-9);
-
 	pthread_mutex_lock(&tw->mu);
 	tw->finish_t = t;
+	/* From now on the loop waits for each prediction it asks for. It must not wait here for
+	 * the last one: a twin that is behind by more rows than its ring holds steps only as the
+	 * loop takes the rows it has (has_room), so waiting for them all at once never ends. */
+	tw->block = 1;
 	pthread_cond_signal(&tw->wake);
-	while (need >= tw->k_next && !tw->error && !tw->stop)
-		pthread_cond_wait(&tw->ready, &tw->mu);
 	pthread_mutex_unlock(&tw->mu);
 }
 

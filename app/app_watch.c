@@ -38,6 +38,9 @@ struct waiting {
 	double pred[TC_MAX_CH];
 };
 
+/* How often (session seconds) a twin whose input queue stays full is reported again. */
+#define QUEUE_FULL_EVERY_S 600.0
+
 /* A twin is behind when a scan has waited max_lag_s of session time and at least this long on
  * the wall: at --speed 1000 a 46 ms scheduling stall is 46 session seconds, and that is not a
  * twin that cannot keep up. */
@@ -74,6 +77,7 @@ struct tc_watch {
 	int behind;
 	double behind_since;
 	uint64_t dropped_reported;
+	double dropped_reported_t; /* when the last "queue full" alarm was raised */
 	int twin_failed;
 	int finished;
 	double *rowbuf;
@@ -317,12 +321,17 @@ static void watch_lag(struct tc_watch *w, double now)
 		struct tc_twin_stats ts;
 
 		tc_twin_get_stats(w->twin, &ts);
-		if (ts.dropped_air > w->dropped_reported) {
+		/* the first reading dropped, then at most one alarm per QUEUE_FULL_EVERY_S with
+		 * the count so far (one a reading made thousands of events in a run whose twin
+		 * fell hours behind); the end-of-run line has the total */
+		if (ts.dropped_air > w->dropped_reported &&
+		    (!w->dropped_reported || now - w->dropped_reported_t >= QUEUE_FULL_EVERY_S)) {
 			watch_event(w, now, TC_EV_ALARM, NULL, (double)ts.dropped_air,
 				    "twin input queue full: %llu air readings not used (the twin "
 				    "holds the last one)",
 				    (unsigned long long)ts.dropped_air);
 			w->dropped_reported = ts.dropped_air;
+			w->dropped_reported_t = now;
 		}
 	}
 }
@@ -583,6 +592,10 @@ void tc_watch_after(struct tc_watch *w)
 			w->tcfg.model, (unsigned long long)ts.rows, ts.compute_s,
 			ts.lead_n ? ts.lead_min_s : NAN, ts.lead_n ? ts.lead_sum_s / ts.lead_n : NAN,
 			(unsigned long long)ts.late, ts.max_lag_s);
+		if (ts.dropped_air)
+			fprintf(stderr, "tcrig: twin \"%s\": %llu air readings not used (its input "
+					"queue was full: rig.twin.queue)\n",
+				w->tcfg.model, (unsigned long long)ts.dropped_air);
 	}
 	if (w->flags.deviations || w->flags.faults)
 		fprintf(stderr, "tcrig: %llu deviation flags, %llu sensor faults (see /events)\n",

@@ -163,7 +163,8 @@ void tc_twin_reach(struct tc_twin *tw, double t);
 /* Interpolates the prediction at t into v (all channels). Returns 0, or -EAGAIN if the twin has
  * not got that far yet. With wait set (and a blocking twin) waits for it. */
 int tc_twin_predict(struct tc_twin *tw, double t, double *v, int wait);
-/* Tells the twin that no scan after t will come, and waits until it has predicted up to t. */
+/* Tells the twin that no scan after t will come: it predicts up to t, and tc_twin_predict with
+ * wait set waits for it from now on (a blocking twin's behaviour), row by row. */
 void tc_twin_finish(struct tc_twin *tw, double t);
 void tc_twin_get_stats(struct tc_twin *tw, struct tc_twin_stats *st);
 void tc_twin_note_lead(struct tc_twin *tw, double scan_t);

@@ -66,6 +66,7 @@ struct tc_clock {
 	double speed;	/* session seconds per wall second (REAL: 1) */
 	double wall0;	/* wall time at session time 0 (REAL/SCALED) */
 	double sim_now; /* session time (MAX) */
+	double slipped; /* SCALED: session seconds the clock has waited for the work (tc_clock_slip_to) */
 };
 
 void tc_clock_init(struct tc_clock *c, enum tc_clock_mode mode, double speed);
@@ -76,6 +77,10 @@ double tc_clock_now(const struct tc_clock *c);
 void tc_clock_advance_to(struct tc_clock *c, double t);
 /* Wall seconds until session time t (0 when due or in MAX mode). */
 double tc_clock_wall_until(const struct tc_clock *c, double t);
+/* SCALED mode: sets the clock back to t (< now) by starting its wall time later, so that what
+ * was due at t runs at t: a run asked for a pace the machine cannot keep goes as fast as it can
+ * instead of letting session time run ahead of its data. No-op in the other modes. */
+void tc_clock_slip_to(struct tc_clock *c, double t);
 
 /* ---- channels and scans ------------------------------------------------------------------- */
 
@@ -178,6 +183,8 @@ struct tc_loop {
 	int stop;      /* set by tc_loop_stop */
 	int result;    /* what tc_loop_run returns */
 	double max_idle_wall; /* MAX mode with fds: give up waiting after this many wall s */
+	int may_slip;  /* SCALED: everything on the loop is simulated or recorded, so the clock
+			* may wait for the work (nothing outside keeps the wall's time) */
 };
 
 void tc_loop_init(struct tc_loop *l, struct tc_clock *clock);

@@ -13,6 +13,20 @@ void tc_clock_init(struct tc_clock *c, enum tc_clock_mode mode, double speed)
 	c->speed = mode == TC_CLOCK_REAL ? 1.0 : speed;
 	c->wall0 = tc_wall_now();
 	c->sim_now = 0.0;
+	c->slipped = 0.0;
+}
+
+void tc_clock_slip_to(struct tc_clock *c, double t)
+{
+	double now;
+
+	if (c->mode != TC_CLOCK_SCALED)
+		return;
+	now = tc_clock_now(c);
+	if (t < now) {
+		c->wall0 += (now - t) / c->speed;
+		c->slipped += now - t;
+	}
 }
 
 int tc_clock_parse_speed(const char *text, enum tc_clock_mode *mode, double *speed)

@@ -62,6 +62,18 @@ void tc_loop_stop(struct tc_loop *l, int result)
 		l->result = result;
 }
 
+/* A paced (SCALED) run whose loop falls behind a due timer by more than this on the wall sets
+ * its clock back to the timer's time. Without it, session time ran on with the wall while the
+ * work lagged: at 100000 times real time the simulated chamber had finished its program (by the
+ * clock) while the gauges' scans were still in the initial hold, and its events carried times
+ * four times the program's length. The margin keeps timer jitter from slowing a run that keeps
+ * its pace, and the session-time bound what the work may see of a clock ahead of it (the
+ * chamber's air 2 s ahead of a scan's: 0.006 °C on the ramp). Only where nothing outside the
+ * process keeps the wall's pace (loop.may_slip): a real controller on Modbus at the test's
+ * speed runs its own clock, and a clock that waited would part from it. */
+#define SLIP_WALL_S 0.002
+#define SLIP_S 2.0
+
 /* Index of the active timer due first, or -1. */
 static int next_timer(const struct tc_loop *l)
 {
@@ -121,6 +133,12 @@ int tc_loop_run(struct tc_loop *l)
 		if (i < 0 && l->nfds == 0)
 			break;
 		if (i >= 0 && l->timers[i].due <= now) {
+			/* a paced run behind its pace: the clock waits for the work (see SLIP_WALL_S) */
+			if (l->clock->mode == TC_CLOCK_SCALED && l->may_slip &&
+			    now - l->timers[i].due > fmin(SLIP_WALL_S * l->clock->speed, SLIP_S)) {
+				tc_clock_slip_to(l->clock, l->timers[i].due);
+				now = l->timers[i].due;
+			}
 			rc = fire_timer(l, i, now);
 			if (rc < 0)
 				break;

@@ -246,6 +246,43 @@ class TwinAlongsideByDefault(TempDirTest):
         self.assertLess(np.abs(d).max(), 6.0)
 
 
+class PacedRunTheMachineCannotKeep(TempDirTest):
+    """--speed far beyond what the machine can do, with the twin alongside (non-blocking at a
+    pace): the clock waits for the work rather than running ahead of its data, the twin that
+    falls hours behind is waited for at the end, and the run ends with coherent numbers."""
+    ALONGSIDE = "twin"
+
+    def test_the_clock_waits_for_the_work_and_the_run_ends(self):
+        self.edit("twin.conf", 'gravel_model = "dem";', 'gravel_model = "linear";')
+        out = self.path("s.h5")
+        # before: the chamber's clock ran to 100632 s while the scans were at 8000 (α "—"),
+        # and the end waited for a twin hours behind with a ring of 266 rows: it never ended
+        p = run(["run", "--sim", "--speed", "1000000", "--final", "0", "-o", out, "-c",
+                 self.rig], check=0, timeout=180)
+        self.assertIn("could not keep --speed 1e+06", p.stderr)
+        rows, _ = summary_rows(p.stdout)
+        # the free rows of RIG.md (36.2, 32.3) as a run at --speed max gives them
+        self.assertAlmostEqual(rows[("free", "1/5")], 36.2, delta=0.15)
+        self.assertAlmostEqual(rows[("free", "3/5")], 32.3, delta=0.15)
+        with h5py.File(out, "r") as f:
+            ev = f["events"][:]
+            self.assertEqual(f["twin/time"].shape[0], f["acq/time"].shape[0])
+            self.assertTrue(np.all(np.isfinite(f["twin/strain"][:])))
+        self.assertLessEqual(ev["time"].max(), 7 * 3600 + 1)
+        full = [e for e in ev if b"queue full" in e["text"]]
+        self.assertLessEqual(len(full), 1 + 7 * 3600 // 600)
+
+
+def summary_rows(stdout):
+    """{(specimen, gauge): α} from the run's summary table."""
+    rows = {}
+    for line in stdout.splitlines():
+        m = re.match(r"^\s+(free|composite|reference)\s+(\S+)\s+(-?[\d.]+)\s*$", line)
+        if m:
+            rows[(m.group(1), m.group(2))] = float(m.group(3))
+    return rows, None
+
+
 class TwinDem(TempDirTest):
     def test_small_dem_composite_from_an_empty_cache(self):
         """A coarse DEM (size cut 13.2 mm): the packing is made, cached, and used again."""
