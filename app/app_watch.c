@@ -528,7 +528,11 @@ int tc_watch_attach(struct tc_watch **out, struct tc_run *r, const struct tc_wat
 	w->air = cfg->program.initial_C;
 	w->last_scan_t = 0;
 	w->period = cfg->scan_rate_hz > 0 ? 1.0 / cfg->scan_rate_hz : 1.0;
-	w->block = loop->clock->mode == TC_CLOCK_MAX || o->block;
+	/* the loop waits for the twin where it may wait for any work: at --speed max, and at a
+	 * pace where nothing outside keeps the wall's time (a simulated or recorded test, whose
+	 * clock waits for the work: core.h, may_slip); a live test never waits for it */
+	w->block = loop->clock->mode == TC_CLOCK_MAX || o->block ||
+		   (loop->clock->mode == TC_CLOCK_SCALED && loop->may_slip);
 	if ((rc = tc_twin_cfg_load(&w->tcfg, cfg)) < 0 ||
 	    (rc = tc_flags_cfg_load(&w->fcfg, cfg)) < 0 ||
 	    (rc = tc_monitor_cfg_load(&w->mcfg, cfg)) < 0)

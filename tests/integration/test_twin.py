@@ -247,16 +247,17 @@ class TwinAlongsideByDefault(TempDirTest):
 
 
 class PacedRunTheMachineCannotKeep(TempDirTest):
-    """--speed far beyond what the machine can do, with the twin alongside (non-blocking at a
-    pace): the clock waits for the work rather than running ahead of its data, the twin that
-    falls hours behind is waited for at the end, and the run ends with coherent numbers."""
+    """--speed far beyond what the machine can do, with the twin alongside: the clock waits for
+    the work (the twin's too) rather than running ahead of its data, and the run ends with
+    coherent numbers."""
     ALONGSIDE = "twin"
 
     def test_the_clock_waits_for_the_work_and_the_run_ends(self):
         self.edit("twin.conf", 'gravel_model = "dem";', 'gravel_model = "linear";')
         out = self.path("s.h5")
         # before: the chamber's clock ran to 100632 s while the scans were at 8000 (α "—"),
-        # and the end waited for a twin hours behind with a ring of 266 rows: it never ended
+        # the twin fell hours behind, dropped the air it could not queue, and the end waited
+        # for it with a ring of 266 rows: it never ended
         p = run(["run", "--sim", "--speed", "1000000", "--final", "0", "-o", out, "-c",
                  self.rig], check=0, timeout=180)
         self.assertIn("could not keep --speed 1e+06", p.stderr)
@@ -269,8 +270,9 @@ class PacedRunTheMachineCannotKeep(TempDirTest):
             self.assertEqual(f["twin/time"].shape[0], f["acq/time"].shape[0])
             self.assertTrue(np.all(np.isfinite(f["twin/strain"][:])))
         self.assertLessEqual(ev["time"].max(), 7 * 3600 + 1)
-        full = [e for e in ev if b"queue full" in e["text"]]
-        self.assertLessEqual(len(full), 1 + 7 * 3600 // 600)
+        # a simulated run waits for its twin as for any work: no reading dropped, none late
+        alarms = [e["text"].decode() for e in ev if e["kind"] == b"alarm"]
+        self.assertEqual([a for a in alarms if "queue full" in a or "twin behind" in a], [])
 
 
 def summary_rows(stdout):

@@ -133,6 +133,35 @@ static void a_full_queue_refuses_and_counts(void **state)
 	tc_config_free(&cfg);
 }
 
+/* A live twin far behind at the end of a run (more rows than its ring keeps): the end must not
+ * wait for the last row at once, since the twin steps only as rows are taken; after
+ * tc_twin_finish the loop takes them one by one, waiting for each. (It hung here before.) */
+static void the_end_waits_for_a_twin_far_behind_row_by_row(void **state)
+{
+	struct tc_config cfg;
+	struct tc_twin_cfg tc;
+	struct tc_twin *tw;
+	double v[TC_MAX_CH];
+	const int n = 2000; /* rows, against a ring of 256 + horizon */
+
+	(void)state;
+	load(&cfg);
+	load_twin_cfg(&tc, &cfg);
+	tc.horizon_s = 0;
+	tc.queue = 4 * n;
+	assert_int_equal(tc_twin_start(&tw, &tc, &cfg, 1.0, 0), 0);
+	for (int k = 0; k <= n; k++)
+		assert_int_equal(tc_twin_push_air(tw, k, air_at(k)), 0);
+	alarm(60); /* a hang is a failure, not a stuck test run */
+	tc_twin_finish(tw, n);
+	for (int k = 0; k <= n; k++)
+		assert_int_equal(tc_twin_predict(tw, k, v, 1), 0);
+	alarm(0);
+	assert_true(v[0] < -50); /* the free beam has contracted with the air */
+	tc_twin_stop(tw);
+	tc_config_free(&cfg);
+}
+
 static void unknown_predictor_is_refused_with_its_line(void **state)
 {
 	struct tc_config cfg;
@@ -158,6 +187,7 @@ int main(void)
 		cmocka_unit_test(predictions_equal_the_model_run_directly),
 		cmocka_unit_test(it_runs_ahead_by_the_horizon_and_no_further),
 		cmocka_unit_test(a_full_queue_refuses_and_counts),
+		cmocka_unit_test(the_end_waits_for_a_twin_far_behind_row_by_row),
 		cmocka_unit_test(unknown_predictor_is_refused_with_its_line),
 	};
 
