@@ -21,6 +21,16 @@ FREE = {
 FINALS = [0.0, -10.0, -20.0]
 
 
+def simulated_run_on_linear_gravel(case, speed="max", quiet=True):
+    """A simulated 7-hour test (10 -> 0 °C) with the twin.conf of the case on the continuum
+    gravel, for speed (the shipped one is DEM): (session path, the finished process)."""
+    case.edit("twin.conf", 'gravel_model = "dem";', 'gravel_model = "linear";')
+    out = case.path("s.h5")
+    p = run(["run", "--sim", "--speed", speed, "--final", "0", "-o", out, "-c", case.rig] +
+            (["--quiet"] if quiet else []), check=0, timeout=180)
+    return out, p
+
+
 class TwinCommand(TempDirTest):
     def twin(self, *args, check=0):
         return run(["twin", "--rig", self.rig, "--cache", self.path("cache")] + list(args),
@@ -149,11 +159,7 @@ class TwinAsTruth(TempDirTest):
     TRUTH = "twin"
 
     def test_simulated_rig_samples_the_twin(self):
-        # the continuum gravel for speed; the shipped twin.conf is DEM
-        self.edit("twin.conf", 'gravel_model = "dem";', 'gravel_model = "linear";')
-        out = self.path("s.h5")
-        p = run(["run", "--sim", "--speed", "max", "--final", "0", "--quiet", "-o", out, "-c",
-                 self.rig], check=0)
+        out, p = simulated_run_on_linear_gravel(self)
         self.assertIn("free", p.stdout)
         with h5py.File(out, "r") as f:
             v = f["acq/values"][:]
@@ -227,11 +233,7 @@ class TwinAlongsideByDefault(TempDirTest):
     def test_shipped_default_raises_no_flag_and_predicts_every_gauge(self):
         with open(self.rig, encoding="utf-8") as f:
             self.assertIn('twin = { model = "twin";', f.read())
-        # the continuum gravel for speed (the shipped twin.conf is DEM)
-        self.edit("twin.conf", 'gravel_model = "dem";', 'gravel_model = "linear";')
-        out = self.path("s.h5")
-        p = run(["run", "--sim", "--speed", "max", "--final", "0", "--quiet", "-o", out, "-c",
-                 self.rig], check=0)
+        out, p = simulated_run_on_linear_gravel(self)
         self.assertIn('twin "twin":', p.stderr)
         with h5py.File(out, "r") as f:
             kinds = [k.decode() for k in f["events"]["kind"]]
@@ -253,13 +255,10 @@ class PacedRunTheMachineCannotKeep(TempDirTest):
     ALONGSIDE = "twin"
 
     def test_the_clock_waits_for_the_work_and_the_run_ends(self):
-        self.edit("twin.conf", 'gravel_model = "dem";', 'gravel_model = "linear";')
-        out = self.path("s.h5")
         # before: the chamber's clock ran to 100632 s while the scans were at 8000 (α "—"),
         # the twin fell hours behind, dropped the air it could not queue, and the end waited
         # for it with a ring of 266 rows: it never ended
-        p = run(["run", "--sim", "--speed", "1000000", "--final", "0", "-o", out, "-c",
-                 self.rig], check=0, timeout=180)
+        out, p = simulated_run_on_linear_gravel(self, "1000000", quiet=False)
         self.assertIn("could not keep --speed 1e+06", p.stderr)
         rows, _ = summary_rows(p.stdout)
         # the free rows of RIG.md (36.2, 32.3) as a run at --speed max gives them
