@@ -64,6 +64,7 @@ void tw_dem_free(struct tw_dem *d)
 	free(d->nb_ft);
 	free(d->nb_kn);
 	free(d->near_wall);
+	free(d->wall_hist);
 	free(d->xlist);
 	free(d->wall_ft);
 	memset(d, 0, sizeof(*d));
@@ -88,11 +89,12 @@ int tw_dem_alloc(struct tw_dem *d, int n, int nthreads)
 	d->xlist = calloc(3 * N, sizeof(double));
 	d->wall_ft = calloc(18 * N, sizeof(double));
 	d->near_wall = calloc(N, 1);
+	d->wall_hist = calloc(N, 1);
 	d->nthreads = nthreads < 1 ? 1 : nthreads > 2 ? 2 : nthreads;
 	d->kn_ks = 1.4;
 	d->damp = 0.7;
 	if (!d->x || !d->v || !d->f || !d->w || !d->tq || !d->r || !d->m || !d->minv || !d->Iinv ||
-	    !d->nb_start || !d->xlist || !d->wall_ft || !d->near_wall) {
+	    !d->nb_start || !d->xlist || !d->wall_ft || !d->near_wall || !d->wall_hist) {
 		tw_dem_free(d);
 		return tc_err(-ENOMEM, "twin: out of memory for %d particles", n);
 	}
@@ -215,13 +217,15 @@ int tw_dem_neighbours(struct tw_dem *d)
 						if (r2 >= cut * cut)
 							continue;
 						if (m == cap) {
-							int *t = realloc(nj, (size_t)cap * 2 * sizeof(int));
+							int *t = realloc(nj, (size_t)cap * 2 *
+										 sizeof(int));
 							if (!t) {
-								free(head), free(next), free(cnt), free(ns),
-									free(nj);
-								return tc_err(-ENOMEM, "twin: out of memory "
-										       "for the neighbour "
-										       "list");
+								free(head), free(next), free(cnt),
+								    free(ns), free(nj);
+								return tc_err(-ENOMEM,
+									      "twin: out of memory "
+									      "for the neighbour "
+									      "list");
 							}
 							nj = t;
 							cap *= 2;
@@ -351,11 +355,12 @@ static void pair_forces(struct tw_dem *d, int i0, int i1, int gsplit, double *gh
 
 		for (int k = start[i]; k < k1; k++) {
 			const int j = nbj[k];
-			const double dx = x[3 * j] - xi, dy = x[3 * j + 1] - yi, dz = x[3 * j + 2] - zi;
+			const double dx = x[3 * j] - xi, dy = x[3 * j + 1] - yi,
+				     dz = x[3 * j + 2] - zi;
 			const double rj = r[j], rs = ri + rj, d2 = dx * dx + dy * dy + dz * dz;
 			double *ft = ftl + 3 * k;
-			double dist, inv, nx, ny, nz, ov, kn, ks, fn, vcx, vcy, vcz, vn, fdot, ftm, lim,
-				ft0, ft1, ft2, Fx, Fy, Fz, tx, ty, tz;
+			double dist, inv, nx, ny, nz, ov, kn, ks, fn, vcx, vcy, vcz, vn, fdot, ftm,
+			    lim, ft0, ft1, ft2, Fx, Fy, Fz, tx, ty, tz;
 			double *fj, *tj;
 
 			if (d2 >= rs * rs) {
@@ -426,11 +431,28 @@ static void pair_forces(struct tw_dem *d, int i0, int i1, int gsplit, double *gh
 	*ncon = nc;
 }
 
-/* A particle's contacts with the walls it is near. */
-static void wall_forces(const struct tw_dem *d, int i, double *fi, double *ti, const double *vi,
-			const double *wi, const double *xi, double *wf)
+/* Whether a particle presses on a wall (the test wall_forces makes, wall by wall). */
+static int wall_touch(const struct tw_dem *d, const double *xi, double ri)
+{
+	int touch = 0;
+
+	for (int k = 0; k < 6; k++) {
+		int ax = k >> 1;
+		double pen = (k & 1) ? xi[ax] + ri - d->hi[ax] : d->lo[ax] - (xi[ax] - ri);
+
+		touch |= d->wall_on[k] && pen > 0;
+	}
+	return touch;
+}
+
+/* A particle's contacts with the walls it is near; returns the walls it presses on (a bit
+ * each), whose tangential springs may hold a force: the others' are zero, so that a particle
+ * that touches no wall and held none need not come here (wall_touch). */
+static unsigned char wall_forces(const struct tw_dem *d, int i, double *fi, double *ti,
+				 const double *vi, const double *wi, const double *xi, double *wf)
 {
 	double ri = d->r[i];
+	unsigned char held = 0;
 
 	for (int k = 0; k < 6; k++) {
 		int ax = k >> 1, hi = k & 1;
@@ -444,6 +466,7 @@ static void wall_forces(const struct tw_dem *d, int i, double *fi, double *ti, c
 			ft[0] = ft[1] = ft[2] = 0;
 			continue;
 		}
+		held |= (unsigned char)(1u << k);
 		tw_dem_contact_k(d, ri, 0, &kn, &ks);
 		fn = kn * pen;
 		fi[ax] += nrm * fn;
@@ -474,6 +497,7 @@ static void wall_forces(const struct tw_dem *d, int i, double *fi, double *ti, c
 			ti[2] += rc[0] * ft[1] - rc[1] * ft[0];
 		}
 	}
+	return held;
 }
 
 /* sgn(v) as -1, 0, 1 without a branch */
@@ -489,6 +513,8 @@ static void integrate(struct tw_dem *d, int i0, int i1, double *unb, double *wf)
 	double *restrict x = d->x;
 	const double *restrict m = d->m, *restrict minv = d->minv, *restrict Iinv = d->Iinv;
 	const unsigned char *restrict near = d->near_wall;
+	unsigned char *restrict whist = d->wall_hist;
+	const double *restrict r = d->r;
 	const double dt = d->dt, a = d->damp, g = d->g;
 	double usum = 0;
 
@@ -498,8 +524,8 @@ static void integrate(struct tw_dem *d, int i0, int i1, double *unb, double *wf)
 		const double mi = minv[i], Ii = Iinv[i];
 
 		fi[2] -= m[i] * g;
-		if (near[i])
-			wall_forces(d, i, fi, ti, vi, wi, xi, wf);
+		if (near[i] && (whist[i] || wall_touch(d, xi, r[i])))
+			whist[i] = wall_forces(d, i, fi, ti, vi, wi, xi, wf);
 		usum += fabs(fi[0]) + fabs(fi[1]) + fabs(fi[2]);
 		for (int c = 0; c < 3; c++) {
 			double F = fi[c], T = ti[c];
@@ -533,10 +559,11 @@ static void *pool_main(void *arg)
 		pthread_barrier_wait(&p->done); /* forces of both ranges in */
 		for (int i = p->split; i < d->n; i++)
 			for (int c = 0; c < 6; c++)
-				(c < 3 ? d->f : d->tq)[3 * i + c % 3] += p->ghost[6 * (i - p->split) + c];
+				(c < 3 ? d->f : d->tq)[3 * i + c % 3] +=
+				    p->ghost[6 * (i - p->split) + c];
 		integrate(d, p->split, d->n, &p->unb[1], wf);
 		for (int k = 0; k < 6; k++)
-			d->wall_force[k] += 0; /* walls of range 1 are summed below */
+			d->wall_force[k] += 0;	  /* walls of range 1 are summed below */
 		memcpy(p->ghost, wf, sizeof(wf)); /* reuse: wall forces of range 1 */
 		pthread_barrier_wait(&p->done);
 	}

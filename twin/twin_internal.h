@@ -302,6 +302,7 @@ struct tw_dem {
 	double *xlist, skin, rmax;
 	int rebuilds;
 	double *wall_ft;	/* 6 walls × 3 per particle */
+	unsigned char *wall_hist; /* per particle: the walls whose wall_ft may be nonzero */
 	long steps;
 	/* threads */
 	int nthreads;
