@@ -56,6 +56,9 @@ build/rel/%.o: %.c
 	@mkdir -p $(dir $@)
 	$(CC) $(WARN) $(OPT) $(PKG_CFLAGS) -MMD -MP -c $< -o $@
 
+# The DEM kernel's pair loop is vectorised (twin/twin_dem.c): its square roots need not set errno.
+build/rel/twin/twin_dem.o: OPT += -O3 -fno-math-errno -fno-trapping-math
+
 build/san/%.o: %.c
 	@mkdir -p $(dir $@)
 	$(CC) $(WARN) $(SAN) $(PKG_CFLAGS) -MMD -MP -c $< -o $@

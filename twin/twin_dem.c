@@ -8,27 +8,19 @@
  *
  * Contacts are found through a neighbour list with a skin: a cell grid sorts the particles in
  * O(N), pairs closer than r1 + r2 + skin are listed (i < j, CSR), and the list is rebuilt only
- * when a particle has moved half the skin. Two threads share a step: particles are split in
- * two ranges with equal pair counts; the first range's forces on the second go to a buffer that
- * is added before the integration, so that no force is written by two threads and a step needs
- * three barriers (start, forces in, integrated). The loops read the arrays through restrict
- * locals and damp without branches.
+ * when a particle has moved half the skin. A step goes through the particles in blocks: a
+ * block's pairs (a vectorised loop, each pair on its own, into a per-pair record), then its
+ * particles, each of which sums its pairs' records in a fixed order (that of a loop over the
+ * rows), so that the figures do not depend on the number of threads and no force is written
+ * twice. Two threads take half the particles each and meet twice a step (a spinning barrier);
+ * the second moves the particles that the first one's pairs reach last, when those are in.
  */
 #include "twin_internal.h"
 
+#include <sched.h>
+#include <stdatomic.h>
 #include <stdlib.h>
 #include <string.h>
-
-struct pool {
-	pthread_t th;
-	pthread_barrier_t start, done;
-	struct tw_dem *d;
-	int quit, split;
-	double *ghost; /* forces and torques of range 0 on range 1: 6 (n - split) */
-	double unb[2], con[2];
-	int ncon[2];
-	int running;
-};
 
 void tw_dem_contact_k(const struct tw_dem *d, double r1, double r2, double *kn, double *ks)
 {
@@ -45,7 +37,10 @@ void tw_dem_contact_k(const struct tw_dem *d, double r1, double r2, double *kn, 
 	*ks = *kn / d->kn_ks;
 }
 
+#define TW_BLK 256 /* particles whose diagnostics are summed together (fixed: thread-proof) */
+
 static void pool_stop(struct tw_dem *d);
+static int particle_split(const struct tw_dem *d);
 
 void tw_dem_free(struct tw_dem *d)
 {
@@ -65,6 +60,13 @@ void tw_dem_free(struct tw_dem *d)
 	free(d->nb_kn);
 	free(d->near_wall);
 	free(d->wall_hist);
+	free(d->nb_i);
+	free(d->nb_out);
+	free(d->in_start);
+	free(d->in_k);
+	free(d->blk);
+	free(d->wall_k);
+	free(d->wall_fn);
 	free(d->xlist);
 	free(d->wall_ft);
 	memset(d, 0, sizeof(*d));
@@ -90,11 +92,15 @@ int tw_dem_alloc(struct tw_dem *d, int n, int nthreads)
 	d->wall_ft = calloc(18 * N, sizeof(double));
 	d->near_wall = calloc(N, 1);
 	d->wall_hist = calloc(N, 1);
+	d->blk = calloc(3 * (N / 256 + 1), sizeof(double));
+	d->wall_k = malloc(6 * N * sizeof(int) + 8);
+	d->wall_fn = malloc(6 * N * sizeof(double) + 8);
 	d->nthreads = nthreads < 1 ? 1 : nthreads > 2 ? 2 : nthreads;
 	d->kn_ks = 1.4;
 	d->damp = 0.7;
 	if (!d->x || !d->v || !d->f || !d->w || !d->tq || !d->r || !d->m || !d->minv || !d->Iinv ||
-	    !d->nb_start || !d->xlist || !d->wall_ft || !d->near_wall || !d->wall_hist) {
+	    !d->nb_start || !d->xlist || !d->wall_ft || !d->near_wall || !d->wall_hist || !d->blk ||
+	    !d->wall_k || !d->wall_fn) {
 		tw_dem_free(d);
 		return tc_err(-ENOMEM, "twin: out of memory for %d particles", n);
 	}
@@ -126,6 +132,47 @@ void tw_dem_masses(struct tw_dem *d, double density, int scale_inertia)
 	/* a particle in a dense packing has ~6-10 contacts: the critical step of the stiffest
 	 * mass-spring, with a margin */
 	d->dt = 0.25 * 2.0 / sqrt(8.0 * kmax);
+}
+
+/* The list's row of each pair (nb_i), its transpose (in_start, in_k: the pairs in which each
+ * particle is j, by i) and room for each pair's contact (nb_out, a cache line each). */
+static int index_pairs(struct tw_dem *d)
+{
+	int n = d->n, m = d->nb_n, *cur = malloc((size_t)n * sizeof(int) + 8);
+	size_t out_bytes = ((size_t)m * 8 * sizeof(double) + 63) / 64 * 64 + 64;
+	int *pi = malloc((size_t)m * sizeof(int) + 8), *ik = malloc((size_t)m * sizeof(int) + 8);
+	int *is = calloc((size_t)n + 1, sizeof(int));
+	double *out = aligned_alloc(64, out_bytes);
+
+	if (!cur || !pi || !ik || !is || !out) {
+		free(cur), free(pi), free(ik), free(is), free(out);
+		return tc_err(-ENOMEM, "twin: out of memory for the neighbour list");
+	}
+	for (int i = 0; i < n; i++)
+		for (int k = d->nb_start[i]; k < d->nb_start[i + 1]; k++) {
+			pi[k] = i;
+			is[d->nb_j[k] + 1]++;
+		}
+	for (int i = 0; i < n; i++) {
+		is[i + 1] += is[i];
+		cur[i] = is[i];
+	}
+	for (int k = 0; k < m; k++) /* by k: each particle's pairs come in the order of i */
+		ik[cur[d->nb_j[k]]++] = k;
+	free(cur);
+	/* the particles of the pool's part that the first part's rows reach */
+	{
+		int s = particle_split(d), e = s;
+		for (int k = 0; k < d->nb_start[s]; k++)
+			if (d->nb_j[k] >= e)
+				e = d->nb_j[k] + 1;
+		d->band_end = (e + TW_BLK - 1) / TW_BLK * TW_BLK;
+		if (d->band_end > n)
+			d->band_end = n;
+	}
+	free(d->nb_i), free(d->in_k), free(d->in_start), free(d->nb_out);
+	d->nb_i = pi, d->in_k = ik, d->in_start = is, d->nb_out = out;
+	return 0;
 }
 
 /* ---- neighbour list ------------------------------------------------------------------------ */
@@ -300,20 +347,7 @@ int tw_dem_neighbours(struct tw_dem *d)
 	free(head);
 	free(next);
 	free(cnt);
-	if (d->pool) {
-		struct pool *p = d->pool;
-		int half = m / 2, s = 0;
-		while (s < n && ns[s] < half)
-			s++;
-		if (s != p->split) {
-			double *g = realloc(p->ghost, (size_t)(n - s) * 6 * sizeof(double) + 48);
-			if (g) {
-				p->ghost = g;
-				p->split = s;
-			}
-		}
-	}
-	return 0;
+	return index_pairs(d);
 }
 
 static int need_rebuild(const struct tw_dem *d)
@@ -329,106 +363,103 @@ static int need_rebuild(const struct tw_dem *d)
 	return 0;
 }
 
-/* ---- forces ---------------------------------------------------------------------------------- */
+/* ---- forces and integration ------------------------------------------------------------------ */
 
-/* Forces of pairs with i in [i0, i1). Forces on particles >= gsplit go to ghost (if not NULL).
- * The arrays are read through restrict locals (a store to a force cannot change a position, a
- * stiffness or the list), so that the loop keeps them in registers; the arithmetic is the
- * contact law's, term by term. */
-static void pair_forces(struct tw_dem *d, int i0, int i1, int gsplit, double *ghost, double *con,
-			int *ncon)
+/*
+ * A step has two phases. The pair phase computes each listed pair's contact on its own (the
+ * force on j, the tangent-plane cross product that gives both torques, its normal force) into
+ * nb_out, and updates the pair's tangential spring: pairs are independent, so that any range
+ * of them can go to a thread and the loop is vectorised (no branch: a pair out of contact
+ * yields zeros). The particle phase sums each particle's contacts in the order the pairs are
+ * listed (first the pairs where it is j, by i, then its own row, as one loop over the rows
+ * did), adds gravity and the walls, damps and moves it. Every particle is summed by one
+ * thread in one order, so that the figures are the same bit for bit on one thread and two.
+ */
+
+/* The pairs [k0, k1): the contact law term by term. */
+static inline __attribute__((always_inline)) void
+pair_loop(int k0, int k1, const int *restrict pi, const int *restrict pj, const double *restrict x,
+	  const double *restrict v, const double *restrict w, const double *restrict r,
+	  const double *restrict knl, double *restrict ftl, double *restrict out, double dt,
+	  double kr, double mu)
 {
-	const double *restrict x = d->x, *restrict v = d->v, *restrict w = d->w, *restrict r = d->r;
-	const double *restrict knl = d->nb_kn;
-	const int *restrict start = d->nb_start, *restrict nbj = d->nb_j;
-	double *restrict f = d->f, *restrict tq = d->tq, *restrict ftl = d->nb_ft;
-	const double dt = d->dt, kr = 1.0 / d->kn_ks, mu = d->mu;
-	double csum = 0;
-	int nc = 0;
-
-	for (int i = i0; i < i1; i++) {
-		const double xi = x[3 * i], yi = x[3 * i + 1], zi = x[3 * i + 2], ri = r[i];
-		const double vix = v[3 * i], viy = v[3 * i + 1], viz = v[3 * i + 2];
+	for (int k = k0; k < k1; k++) {
+		const int i = pi[k], j = pj[k];
+		const double ri = r[i], rj = r[j], rs = ri + rj;
+		const double dx = x[3 * j] - x[3 * i], dy = x[3 * j + 1] - x[3 * i + 1],
+			     dz = x[3 * j + 2] - x[3 * i + 2];
+		const double d2 = dx * dx + dy * dy + dz * dz;
+		const int on = !(d2 >= rs * rs);
+		const double inv = 1.0 / sqrt(d2), dist = d2 * inv;
+		const double nx = dx * inv, ny = dy * inv, nz = dz * inv;
+		const double kn = knl[k], ks = kn * kr, fn = kn * (rs - dist);
 		const double wix = w[3 * i], wiy = w[3 * i + 1], wiz = w[3 * i + 2];
-		double fix = 0, fiy = 0, fiz = 0, tix = 0, tiy = 0, tiz = 0;
-		const int k1 = start[i + 1];
+		const double wjx = w[3 * j], wjy = w[3 * j + 1], wjz = w[3 * j + 2];
+		double vcx, vcy, vcz, vn, ft0, ft1, ft2, fdot, ftm, lim, sc, slip, fo;
 
-		for (int k = start[i]; k < k1; k++) {
-			const int j = nbj[k];
-			const double dx = x[3 * j] - xi, dy = x[3 * j + 1] - yi,
-				     dz = x[3 * j + 2] - zi;
-			const double rj = r[j], rs = ri + rj, d2 = dx * dx + dy * dy + dz * dz;
-			double *ft = ftl + 3 * k;
-			double dist, inv, nx, ny, nz, ov, kn, ks, fn, vcx, vcy, vcz, vn, fdot, ftm,
-			    lim, ft0, ft1, ft2, Fx, Fy, Fz, tx, ty, tz;
-			double *fj, *tj;
-
-			if (d2 >= rs * rs) {
-				ft[0] = ft[1] = ft[2] = 0;
-				continue;
-			}
-			inv = 1.0 / sqrt(d2);
-			dist = d2 * inv;
-			nx = dx * inv, ny = dy * inv, nz = dz * inv;
-			ov = rs - dist;
-			kn = knl[k];
-			ks = kn * kr;
-			fn = kn * ov;
-			{
-				const double wjx = w[3 * j], wjy = w[3 * j + 1], wjz = w[3 * j + 2];
-
-				/* velocity of j's contact point relative to i's */
-				vcx = v[3 * j] - vix - rj * (wjy * nz - wjz * ny) -
-				      ri * (wiy * nz - wiz * ny);
-				vcy = v[3 * j + 1] - viy - rj * (wjz * nx - wjx * nz) -
-				      ri * (wiz * nx - wix * nz);
-				vcz = v[3 * j + 2] - viz - rj * (wjx * ny - wjy * nx) -
-				      ri * (wix * ny - wiy * nx);
-			}
-			vn = vcx * nx + vcy * ny + vcz * nz;
-			vcx -= vn * nx, vcy -= vn * ny, vcz -= vn * nz;
-			/* the spring in the current tangent plane, incremented, capped */
-			ft0 = ft[0], ft1 = ft[1], ft2 = ft[2];
-			fdot = ft0 * nx + ft1 * ny + ft2 * nz;
-			ft0 -= fdot * nx + ks * vcx * dt;
-			ft1 -= fdot * ny + ks * vcy * dt;
-			ft2 -= fdot * nz + ks * vcz * dt;
-			ftm = ft0 * ft0 + ft1 * ft1 + ft2 * ft2;
-			lim = mu * fn;
-			if (ftm > lim * lim) {
-				double sc = lim / sqrt(ftm);
-				ft0 *= sc, ft1 *= sc, ft2 *= sc;
-			}
-			ft[0] = ft0, ft[1] = ft1, ft[2] = ft2;
-			/* force on j; -F on i */
-			Fx = fn * nx + ft0, Fy = fn * ny + ft1, Fz = fn * nz + ft2;
-			csum += fn;
-			nc++;
-			fix -= Fx, fiy -= Fy, fiz -= Fz;
-			/* torques: i at +ri n with -ft, j at -rj n with +ft */
-			tx = ny * ft2 - nz * ft1;
-			ty = nz * ft0 - nx * ft2;
-			tz = nx * ft1 - ny * ft0;
-			tix -= ri * tx;
-			tiy -= ri * ty;
-			tiz -= ri * tz;
-			if (ghost && j >= gsplit) {
-				fj = ghost + 6 * (j - gsplit);
-				tj = fj + 3;
-			} else {
-				fj = f + 3 * j;
-				tj = tq + 3 * j;
-			}
-			fj[0] += Fx, fj[1] += Fy, fj[2] += Fz;
-			tj[0] -= rj * tx;
-			tj[1] -= rj * ty;
-			tj[2] -= rj * tz;
-		}
-		f[3 * i] += fix, f[3 * i + 1] += fiy, f[3 * i + 2] += fiz;
-		tq[3 * i] += tix, tq[3 * i + 1] += tiy, tq[3 * i + 2] += tiz;
+		/* velocity of j's contact point relative to i's, its tangential part */
+		vcx = v[3 * j] - v[3 * i] - rj * (wjy * nz - wjz * ny) - ri * (wiy * nz - wiz * ny);
+		vcy = v[3 * j + 1] - v[3 * i + 1] - rj * (wjz * nx - wjx * nz) -
+		      ri * (wiz * nx - wix * nz);
+		vcz = v[3 * j + 2] - v[3 * i + 2] - rj * (wjx * ny - wjy * nx) -
+		      ri * (wix * ny - wiy * nx);
+		vn = vcx * nx + vcy * ny + vcz * nz;
+		vcx -= vn * nx, vcy -= vn * ny, vcz -= vn * nz;
+		/* the spring in the current tangent plane, incremented, capped (the scale is
+		 * computed always and used when it slips: a select, not a branch) */
+		ft0 = ftl[3 * k], ft1 = ftl[3 * k + 1], ft2 = ftl[3 * k + 2];
+		fdot = ft0 * nx + ft1 * ny + ft2 * nz;
+		ft0 -= fdot * nx + ks * vcx * dt;
+		ft1 -= fdot * ny + ks * vcy * dt;
+		ft2 -= fdot * nz + ks * vcz * dt;
+		ftm = ft0 * ft0 + ft1 * ft1 + ft2 * ft2;
+		lim = mu * fn;
+		slip = lim / sqrt(ftm);
+		sc = ftm > lim * lim ? slip : 1.0;
+		ft0 = on ? ft0 * sc : 0.0;
+		ft1 = on ? ft1 * sc : 0.0;
+		ft2 = on ? ft2 * sc : 0.0;
+		fo = on ? fn : 0.0;
+		ftl[3 * k] = ft0, ftl[3 * k + 1] = ft1, ftl[3 * k + 2] = ft2;
+		/* force on j (-F on i); n × ft, which gives the torques -ri n × ft on i and
+		 * -rj n × ft on j */
+		out[8 * k] = fo * nx + ft0;
+		out[8 * k + 1] = fo * ny + ft1;
+		out[8 * k + 2] = fo * nz + ft2;
+		out[8 * k + 3] = ny * ft2 - nz * ft1;
+		out[8 * k + 4] = nz * ft0 - nx * ft2;
+		out[8 * k + 5] = nx * ft1 - ny * ft0;
+		out[8 * k + 6] = fo;
+		out[8 * k + 7] = on ? 1.0 : 0.0;
 	}
-	*con = csum;
-	*ncon = nc;
+}
+
+/* The same loop for any x86-64 and for AVX2, vectorised (the Makefile compiles this file at
+ * -O3 with -fno-math-errno): the same arithmetic lane by lane, without fused multiply-adds, so
+ * that both give the same bits; tw_dem_step picks one by the CPU. */
+
+static void pairs_any(struct tw_dem *d, int k0, int k1)
+{
+	pair_loop(k0, k1, d->nb_i, d->nb_j, d->x, d->v, d->w, d->r, d->nb_kn, d->nb_ft, d->nb_out,
+		  d->dt, 1.0 / d->kn_ks, d->mu);
+}
+
+#if defined(__x86_64__) && defined(__GNUC__)
+static __attribute__((target("avx2"))) void pairs_avx2(struct tw_dem *d, int k0, int k1)
+{
+	pair_loop(k0, k1, d->nb_i, d->nb_j, d->x, d->v, d->w, d->r, d->nb_kn, d->nb_ft, d->nb_out,
+		  d->dt, 1.0 / d->kn_ks, d->mu);
+}
+#endif
+
+static void (*pick_pairs(void))(struct tw_dem *, int, int)
+{
+#if defined(__x86_64__) && defined(__GNUC__)
+	__builtin_cpu_init();
+	if (__builtin_cpu_supports("avx2"))
+		return pairs_avx2;
+#endif
+	return pairs_any;
 }
 
 /* Whether a particle presses on a wall (the test wall_forces makes, wall by wall). */
@@ -449,7 +480,8 @@ static int wall_touch(const struct tw_dem *d, const double *xi, double ri)
  * each), whose tangential springs may hold a force: the others' are zero, so that a particle
  * that touches no wall and held none need not come here (wall_touch). */
 static unsigned char wall_forces(const struct tw_dem *d, int i, double *fi, double *ti,
-				 const double *vi, const double *wi, const double *xi, double *wf)
+				 const double *vi, const double *wi, const double *xi,
+				 struct tw_wall_log *wl)
 {
 	double ri = d->r[i];
 	unsigned char held = 0;
@@ -470,7 +502,8 @@ static unsigned char wall_forces(const struct tw_dem *d, int i, double *fi, doub
 		tw_dem_contact_k(d, ri, 0, &kn, &ks);
 		fn = kn * pen;
 		fi[ax] += nrm * fn;
-		wf[k] += fn;
+		wl->k[wl->n] = k;
+		wl->fn[wl->n++] = fn;
 		/* contact point velocity: the point is at centre - nrm ri e_ax */
 		{
 			double rc[3] = {0, 0, 0}, wv[3];
@@ -506,37 +539,144 @@ static inline double sgn(double v)
 	return (double)((v > 0) - (v < 0));
 }
 
-/* Walls, gravity, damping and the update of particles [i0, i1). */
-static void integrate(struct tw_dem *d, int i0, int i1, double *unb, double *wf)
+/* Particles [i0, i1) (i0 a multiple of TW_BLK): their contacts summed, walls, gravity,
+ * damping, the update; the blocks' diagnostics (normal force, contacts, unbalanced force). */
+static void particles(struct tw_dem *d, int i0, int i1, struct tw_wall_log *wl)
 {
 	double *restrict f = d->f, *restrict tq = d->tq, *restrict v = d->v, *restrict w = d->w;
 	double *restrict x = d->x;
 	const double *restrict m = d->m, *restrict minv = d->minv, *restrict Iinv = d->Iinv;
+	const double *restrict r = d->r, *restrict out = d->nb_out;
+	const int *restrict start = d->nb_start, *restrict in_start = d->in_start,
+			    *restrict in_k = d->in_k;
 	const unsigned char *restrict near = d->near_wall;
 	unsigned char *restrict whist = d->wall_hist;
-	const double *restrict r = d->r;
 	const double dt = d->dt, a = d->damp, g = d->g;
-	double usum = 0;
 
-	for (int i = i0; i < i1; i++) {
-		double *fi = f + 3 * i, *ti = tq + 3 * i, *vi = v + 3 * i, *wi = w + 3 * i;
-		double *xi = x + 3 * i;
-		const double mi = minv[i], Ii = Iinv[i];
+	for (int b0 = i0; b0 < i1; b0 += TW_BLK) {
+		const int b1 = b0 + TW_BLK < i1 ? b0 + TW_BLK : i1;
+		double csum = 0, ncon = 0, usum = 0;
 
-		fi[2] -= m[i] * g;
-		if (near[i] && (whist[i] || wall_touch(d, xi, r[i])))
-			whist[i] = wall_forces(d, i, fi, ti, vi, wi, xi, wf);
-		usum += fabs(fi[0]) + fabs(fi[1]) + fabs(fi[2]);
-		for (int c = 0; c < 3; c++) {
-			double F = fi[c], T = ti[c];
-			F -= a * fabs(F) * sgn(vi[c]);
-			T -= a * fabs(T) * sgn(wi[c]);
-			vi[c] += F * mi * dt;
-			wi[c] += T * Ii * dt;
-			xi[c] += vi[c] * dt;
+		for (int i = b0; i < b1; i++) {
+			double *fi = f + 3 * i, *ti = tq + 3 * i, *vi = v + 3 * i, *wi = w + 3 * i;
+			double *xi = x + 3 * i;
+			const double ri = r[i], mi = minv[i], Ii = Iinv[i];
+			double fx = 0, fy = 0, fz = 0, tx = 0, ty = 0, tz = 0;
+			double ox = 0, oy = 0, oz = 0, px = 0, py = 0, pz = 0;
+
+			for (int q = in_start[i]; q < in_start[i + 1]; q++) {
+				const double *o = out + 8 * in_k[q];
+				fx += o[0], fy += o[1], fz += o[2];
+				tx -= ri * o[3], ty -= ri * o[4], tz -= ri * o[5];
+			}
+			for (int k = start[i]; k < start[i + 1]; k++) {
+				const double *o = out + 8 * k;
+				ox -= o[0], oy -= o[1], oz -= o[2];
+				px -= ri * o[3], py -= ri * o[4], pz -= ri * o[5];
+				csum += o[6];
+				ncon += o[7];
+			}
+			fi[0] = fx + ox, fi[1] = fy + oy, fi[2] = fz + oz;
+			ti[0] = tx + px, ti[1] = ty + py, ti[2] = tz + pz;
+			fi[2] -= m[i] * g;
+			if (near[i] && (whist[i] || wall_touch(d, xi, ri)))
+				whist[i] = wall_forces(d, i, fi, ti, vi, wi, xi, wl);
+			usum += fabs(fi[0]) + fabs(fi[1]) + fabs(fi[2]);
+			for (int c = 0; c < 3; c++) {
+				double F = fi[c], T = ti[c];
+				F -= a * fabs(F) * sgn(vi[c]);
+				T -= a * fabs(T) * sgn(wi[c]);
+				vi[c] += F * mi * dt;
+				wi[c] += T * Ii * dt;
+				xi[c] += vi[c] * dt;
+			}
 		}
+		d->blk[3 * (b0 / TW_BLK)] = csum;
+		d->blk[3 * (b0 / TW_BLK) + 1] = ncon;
+		d->blk[3 * (b0 / TW_BLK) + 2] = usum;
 	}
-	*unb = usum;
+}
+
+/* ---- two threads ------------------------------------------------------------------------------
+ */
+
+/* A barrier of two that spins a while before it sleeps: a step of a few thousand particles
+ * takes a millisecond or less, and waking a sleeping thread a good share of that. */
+struct spin_barrier {
+	atomic_uint gen;
+	atomic_int count, sleepers;
+	pthread_mutex_t mu;
+	pthread_cond_t cv;
+};
+
+#define TW_SPINS 4000
+
+static void bar_wait(struct spin_barrier *b)
+{
+	unsigned g = atomic_load(&b->gen);
+
+	if (atomic_fetch_add(&b->count, 1) == 1) {
+		atomic_store(&b->count, 0);
+		atomic_fetch_add(&b->gen, 1);
+		if (atomic_load(&b->sleepers)) {
+			pthread_mutex_lock(&b->mu);
+			pthread_cond_broadcast(&b->cv);
+			pthread_mutex_unlock(&b->mu);
+		}
+		return;
+	}
+	for (int s = 0; s < TW_SPINS; s++) {
+		if (atomic_load_explicit(&b->gen, memory_order_acquire) != g)
+			return;
+#if defined(__x86_64__) || defined(__i386__)
+		__builtin_ia32_pause();
+#endif
+	}
+	atomic_fetch_add(&b->sleepers, 1);
+	pthread_mutex_lock(&b->mu);
+	while (atomic_load(&b->gen) == g)
+		pthread_cond_wait(&b->cv, &b->mu);
+	pthread_mutex_unlock(&b->mu);
+	atomic_fetch_sub(&b->sleepers, 1);
+}
+
+struct pool {
+	pthread_t th;
+	struct spin_barrier bar;
+	atomic_long pairs_done; /* the step whose pairs of the first part are all in */
+	struct tw_dem *d;
+	int quit, running;
+};
+
+/* Rows and particles [i0, i1) block by block: a block's pairs, then its particles, while the
+ * pairs' contacts are still in the cache. A particle's contacts are all in once the rows up to
+ * its own are (its pairs are (i, j) with i <= j), and no later row reads it: it can move at
+ * once. Particles below `hold` are left for the caller to move later. */
+static void sweep(struct tw_dem *d, int i0, int i1, int hold, struct tw_wall_log *wl)
+{
+	for (int b0 = i0; b0 < i1; b0 += TW_BLK) {
+		const int b1 = b0 + TW_BLK < i1 ? b0 + TW_BLK : i1;
+
+		d->pairs(d, d->nb_start[b0], d->nb_start[b1]);
+		if (b0 >= hold)
+			particles(d, b0, b1, wl);
+	}
+}
+
+/* The two parts of a step: the particles (and their rows) [0, s) on the calling thread, the
+ * rest on the pool's, s a multiple of TW_BLK. The first part's rows also reach particles of
+ * the second, up to d->band_end: the second part moves those last, once the first part's
+ * pairs are in. */
+static int particle_split(const struct tw_dem *d)
+{
+	return (d->n / 2 + TW_BLK / 2) / TW_BLK * TW_BLK;
+}
+
+static void wall_log_at(struct tw_dem *d, int t, int i0)
+{
+	d->wlog[t].k = d->wall_k + 6 * (size_t)i0;
+	d->wlog[t].fn = d->wall_fn + 6 * (size_t)i0;
+	d->wlog[t].n = 0;
 }
 
 static void *pool_main(void *arg)
@@ -545,27 +685,24 @@ static void *pool_main(void *arg)
 
 	for (;;) {
 		struct tw_dem *d;
-		double wf[6] = {0};
+		int s;
 
-		pthread_barrier_wait(&p->start);
+		bar_wait(&p->bar); /* a step begins */
 		if (p->quit)
 			break;
 		d = p->d;
-		/* each range's forces are written by its own thread only (range 0's on range 1 go
-		 * to the ghost buffer): no barrier between zeroing and the pairs */
-		memset(d->f + 3 * p->split, 0, (size_t)(d->n - p->split) * 3 * sizeof(double));
-		memset(d->tq + 3 * p->split, 0, (size_t)(d->n - p->split) * 3 * sizeof(double));
-		pair_forces(d, p->split, d->n, d->n, NULL, &p->con[1], &p->ncon[1]);
-		pthread_barrier_wait(&p->done); /* forces of both ranges in */
-		for (int i = p->split; i < d->n; i++)
-			for (int c = 0; c < 6; c++)
-				(c < 3 ? d->f : d->tq)[3 * i + c % 3] +=
-				    p->ghost[6 * (i - p->split) + c];
-		integrate(d, p->split, d->n, &p->unb[1], wf);
-		for (int k = 0; k < 6; k++)
-			d->wall_force[k] += 0;	  /* walls of range 1 are summed below */
-		memcpy(p->ghost, wf, sizeof(wf)); /* reuse: wall forces of range 1 */
-		pthread_barrier_wait(&p->done);
+		s = particle_split(d);
+		sweep(d, s, d->n, d->band_end, &d->wlog[2]);
+		for (int spin = 0;
+		     atomic_load_explicit(&p->pairs_done, memory_order_acquire) != d->steps; spin++)
+			if (spin > TW_SPINS)
+				sched_yield();
+#if defined(__x86_64__) || defined(__i386__)
+			else
+				__builtin_ia32_pause();
+#endif
+		particles(d, s, d->band_end, &d->wlog[1]);
+		bar_wait(&p->bar); /* every particle moved */
 	}
 	return NULL;
 }
@@ -577,15 +714,15 @@ static int pool_start(struct tw_dem *d)
 	if (!p)
 		return -ENOMEM;
 	p->d = d;
-	p->split = -1;
-	pthread_barrier_init(&p->start, NULL, 2);
-	pthread_barrier_init(&p->done, NULL, 2);
+	atomic_init(&p->bar.gen, 0);
+	atomic_init(&p->bar.count, 0);
+	atomic_init(&p->bar.sleepers, 0);
+	pthread_mutex_init(&p->bar.mu, NULL);
+	pthread_cond_init(&p->bar.cv, NULL);
 	d->pool = p;
+	atomic_init(&p->pairs_done, -1);
 	if (pthread_create(&p->th, NULL, pool_main, p) != 0) {
-		pthread_barrier_destroy(&p->start);
-		pthread_barrier_destroy(&p->done);
-		free(p);
-		d->pool = NULL;
+		pool_stop(d);
 		return -EAGAIN;
 	}
 	p->running = 1;
@@ -600,57 +737,57 @@ static void pool_stop(struct tw_dem *d)
 		return;
 	if (p->running) {
 		p->quit = 1;
-		pthread_barrier_wait(&p->start);
+		bar_wait(&p->bar);
 		pthread_join(p->th, NULL);
 	}
-	pthread_barrier_destroy(&p->start);
-	pthread_barrier_destroy(&p->done);
-	free(p->ghost);
+	pthread_mutex_destroy(&p->bar.mu);
+	pthread_cond_destroy(&p->bar.cv);
 	free(p);
 	d->pool = NULL;
 }
 
 double tw_dem_step(struct tw_dem *d)
 {
-	double unb = 0, con = 0, wf[6] = {0};
-	int ncon = 0;
+	double unb = 0, con = 0, ncon = 0, wf[6] = {0};
 	struct pool *p;
 
 	if (!d->nb_j || need_rebuild(d))
 		if (tw_dem_neighbours(d) < 0)
 			return NAN;
-	if (d->nthreads > 1 && !d->pool && d->n > 2000) {
-		if (pool_start(d) == 0)
-			tw_dem_neighbours(d); /* computes the split */
-	}
+	if (!d->pairs)
+		d->pairs = pick_pairs();
+	if (d->nthreads > 1 && !d->pool && d->n > 2000)
+		pool_start(d);
 	p = d->pool;
-	if (p && p->split > 0 && p->split < d->n) {
-		int s = p->split;
+	if (p) {
+		int s = particle_split(d);
 
-		pthread_barrier_wait(&p->start);
-		memset(d->f, 0, (size_t)s * 3 * sizeof(double));
-		memset(d->tq, 0, (size_t)s * 3 * sizeof(double));
-		memset(p->ghost, 0, (size_t)(d->n - s) * 6 * sizeof(double));
-		pair_forces(d, 0, s, s, p->ghost, &p->con[0], &p->ncon[0]);
-		pthread_barrier_wait(&p->done);
-		integrate(d, 0, s, &p->unb[0], wf);
-		pthread_barrier_wait(&p->done);
-		for (int k = 0; k < 6; k++)
-			wf[k] += p->ghost[k];
-		unb = p->unb[0] + p->unb[1];
-		con = p->con[0] + p->con[1];
-		ncon = p->ncon[0] + p->ncon[1];
+		wall_log_at(d, 0, 0);
+		wall_log_at(d, 1, s);
+		wall_log_at(d, 2, d->band_end);
+		bar_wait(&p->bar);
+		sweep(d, 0, s, 0, &d->wlog[0]);
+		atomic_store_explicit(&p->pairs_done, d->steps, memory_order_release);
+		bar_wait(&p->bar);
 	} else {
-		memset(d->f, 0, (size_t)d->n * 3 * sizeof(double));
-		memset(d->tq, 0, (size_t)d->n * 3 * sizeof(double));
-		pair_forces(d, 0, d->n, d->n, NULL, &con, &ncon);
-		integrate(d, 0, d->n, &unb, wf);
+		wall_log_at(d, 0, 0);
+		d->wlog[1].n = d->wlog[2].n = 0;
+		sweep(d, 0, d->n, 0, &d->wlog[0]);
+	}
+	/* the sums in a fixed order: the walls' in particle order, the rest by blocks */
+	for (int t = 0; t < 3; t++)
+		for (int e = 0; e < d->wlog[t].n; e++)
+			wf[d->wlog[t].k[e]] += d->wlog[t].fn[e];
+	for (int b = 0; b < (d->n + TW_BLK - 1) / TW_BLK; b++) {
+		con += d->blk[3 * b];
+		ncon += d->blk[3 * b + 1];
+		unb += d->blk[3 * b + 2];
 	}
 	memcpy(d->wall_force, wf, sizeof(wf));
 	d->steps++;
-	d->ncontacts = ncon;
+	d->ncontacts = (int)ncon;
 	d->mean_unbal = unb / (3.0 * d->n);
-	d->mean_contact = ncon ? con / ncon : 0;
+	d->mean_contact = ncon > 0 ? con / ncon : 0;
 	return d->mean_contact > 0 ? d->mean_unbal / d->mean_contact : (unb > 0 ? 1.0 : 0.0);
 }
 

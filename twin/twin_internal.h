@@ -304,9 +304,22 @@ struct tw_dem {
 	double *wall_ft;	/* 6 walls × 3 per particle */
 	unsigned char *wall_hist; /* per particle: the walls whose wall_ft may be nonzero */
 	long steps;
+	/* the step's two phases (twin_dem.c): each pair's row, the pairs where each particle is
+	 * j (CSR, by i), each pair's contact (8 doubles: force on j, n × ft, fn, in contact) */
+	int *nb_i, *in_start, *in_k;
+	double *nb_out;
+	void (*pairs)(struct tw_dem *d, int k0, int k1);
+	double *blk;		/* per 256 particles: normal force, contacts, unbalanced force */
+	struct tw_wall_log {	/* per part of a step: the walls' normal forces, particle order */
+		int *k;
+		double *fn;
+		int n;
+	} wlog[3];
+	int *wall_k;		/* room for the logs: 6 per particle */
+	double *wall_fn;
+	int band_end;		/* the first part's rows reach the second's particles up to here */
 	/* threads */
 	int nthreads;
-	double *fbuf;		/* per extra thread: force and torque (6 n) */
 	void *pool;
 	/* diagnostics of the last step */
 	double mean_unbal, mean_contact;
