@@ -92,7 +92,7 @@ int tw_dem_alloc(struct tw_dem *d, int n, int nthreads)
 	d->wall_ft = calloc(18 * N, sizeof(double));
 	d->near_wall = calloc(N, 1);
 	d->wall_hist = calloc(N, 1);
-	d->blk = calloc(3 * (N / 256 + 1), sizeof(double));
+	d->blk = calloc(4 * (N / 256 + 1), sizeof(double));
 	d->wall_k = malloc(6 * N * sizeof(int) + 8);
 	d->wall_fn = malloc(6 * N * sizeof(double) + 8);
 	d->nthreads = nthreads < 1 ? 1 : nthreads > 2 ? 2 : nthreads;
@@ -343,24 +343,12 @@ int tw_dem_neighbours(struct tw_dem *d)
 	d->nb_n = m;
 	d->nb_cap = cap;
 	memcpy(d->xlist, d->x, (size_t)n * 3 * sizeof(double));
+	d->moved = 0;
 	d->rebuilds++;
 	free(head);
 	free(next);
 	free(cnt);
 	return index_pairs(d);
-}
-
-static int need_rebuild(const struct tw_dem *d)
-{
-	double lim = 0.25 * d->skin * d->skin;
-
-	for (int i = 0; i < d->n; i++) {
-		double a = d->x[3 * i] - d->xlist[3 * i], b = d->x[3 * i + 1] - d->xlist[3 * i + 1],
-		       c = d->x[3 * i + 2] - d->xlist[3 * i + 2];
-		if (a * a + b * b + c * c > lim)
-			return 1;
-	}
-	return 0;
 }
 
 /* ---- forces and integration ------------------------------------------------------------------ */
@@ -484,7 +472,7 @@ static unsigned char wall_forces(const struct tw_dem *d, int i, double *fi, doub
 				 struct tw_wall_log *wl)
 {
 	double ri = d->r[i];
-	unsigned char held = 0;
+	unsigned char held = 0, was = d->wall_hist[i];
 
 	for (int k = 0; k < 6; k++) {
 		int ax = k >> 1, hi = k & 1;
@@ -495,7 +483,8 @@ static unsigned char wall_forces(const struct tw_dem *d, int i, double *fi, doub
 		pen = hi ? xi[ax] + ri - d->hi[ax] : d->lo[ax] - (xi[ax] - ri);
 		ft = d->wall_ft + 18 * i + 3 * k;
 		if (pen <= 0) {
-			ft[0] = ft[1] = ft[2] = 0;
+			if (was & (1u << k)) /* the others are zero already */
+				ft[0] = ft[1] = ft[2] = 0;
 			continue;
 		}
 		held |= (unsigned char)(1u << k);
@@ -551,11 +540,12 @@ static void particles(struct tw_dem *d, int i0, int i1, struct tw_wall_log *wl)
 			    *restrict in_k = d->in_k;
 	const unsigned char *restrict near = d->near_wall;
 	unsigned char *restrict whist = d->wall_hist;
-	const double dt = d->dt, a = d->damp, g = d->g;
+	const double *restrict xl = d->xlist;
+	const double dt = d->dt, a = d->damp, g = d->g, lim = 0.25 * d->skin * d->skin;
 
 	for (int b0 = i0; b0 < i1; b0 += TW_BLK) {
 		const int b1 = b0 + TW_BLK < i1 ? b0 + TW_BLK : i1;
-		double csum = 0, ncon = 0, usum = 0;
+		double csum = 0, ncon = 0, usum = 0, moved = 0;
 
 		for (int i = b0; i < b1; i++) {
 			double *fi = f + 3 * i, *ti = tq + 3 * i, *vi = v + 3 * i, *wi = w + 3 * i;
@@ -590,10 +580,17 @@ static void particles(struct tw_dem *d, int i0, int i1, struct tw_wall_log *wl)
 				wi[c] += T * Ii * dt;
 				xi[c] += vi[c] * dt;
 			}
+			{
+				const double ex = xi[0] - xl[3 * i], ey = xi[1] - xl[3 * i + 1],
+					     ez = xi[2] - xl[3 * i + 2],
+					     e2 = ex * ex + ey * ey + ez * ez;
+				moved = e2 > moved ? e2 : moved;
+			}
 		}
-		d->blk[3 * (b0 / TW_BLK)] = csum;
-		d->blk[3 * (b0 / TW_BLK) + 1] = ncon;
-		d->blk[3 * (b0 / TW_BLK) + 2] = usum;
+		d->blk[4 * (b0 / TW_BLK)] = csum;
+		d->blk[4 * (b0 / TW_BLK) + 1] = ncon;
+		d->blk[4 * (b0 / TW_BLK) + 2] = usum;
+		d->blk[4 * (b0 / TW_BLK) + 3] = moved > lim;
 	}
 }
 
@@ -751,7 +748,8 @@ double tw_dem_step(struct tw_dem *d)
 	double unb = 0, con = 0, ncon = 0, wf[6] = {0};
 	struct pool *p;
 
-	if (!d->nb_j || need_rebuild(d))
+	/* a particle has moved half the skin since the list was made (the last step saw it) */
+	if (!d->nb_j || d->moved)
 		if (tw_dem_neighbours(d) < 0)
 			return NAN;
 	if (!d->pairs)
@@ -779,9 +777,10 @@ double tw_dem_step(struct tw_dem *d)
 		for (int e = 0; e < d->wlog[t].n; e++)
 			wf[d->wlog[t].k[e]] += d->wlog[t].fn[e];
 	for (int b = 0; b < (d->n + TW_BLK - 1) / TW_BLK; b++) {
-		con += d->blk[3 * b];
-		ncon += d->blk[3 * b + 1];
-		unb += d->blk[3 * b + 2];
+		con += d->blk[4 * b];
+		ncon += d->blk[4 * b + 1];
+		unb += d->blk[4 * b + 2];
+		d->moved |= d->blk[4 * b + 3] > 0;
 	}
 	memcpy(d->wall_force, wf, sizeof(wf));
 	d->steps++;

@@ -309,7 +309,9 @@ struct tw_dem {
 	int *nb_i, *in_start, *in_k;
 	double *nb_out;
 	void (*pairs)(struct tw_dem *d, int k0, int k1);
-	double *blk;		/* per 256 particles: normal force, contacts, unbalanced force */
+	double *blk;		/* per 256 particles: normal force, contacts, unbalanced force,
+				 * whether one has moved half the skin */
+	int moved;		/* a particle has moved half the skin since the list was made */
 	struct tw_wall_log {	/* per part of a step: the walls' normal forces, particle order */
 		int *k;
 		double *fn;
@@ -331,6 +333,8 @@ void tw_dem_free(struct tw_dem *d);
 /* Sets real and (scaled) inertial masses from the radii and density; scale_inertia makes the
  * smallest particles' critical step apply to all (density scaling), and the time step. */
 void tw_dem_masses(struct tw_dem *d, double density, int scale_inertia);
+/* Makes the neighbour list; call it after moving particles or changing radii yourself (the
+ * steps rebuild it when they have moved a particle half the skin). */
 int tw_dem_neighbours(struct tw_dem *d);
 /* One explicit cycle; returns the unbalanced-force ratio (mean unbalanced / mean contact). */
 double tw_dem_step(struct tw_dem *d);
