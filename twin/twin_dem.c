@@ -18,6 +18,9 @@
 #include "twin_internal.h"
 
 #include <sched.h>
+#if defined(__x86_64__) && defined(__GNUC__)
+#include <immintrin.h>
+#endif
 #include <stdatomic.h>
 #include <stdlib.h>
 #include <string.h>
@@ -78,10 +81,10 @@ int tw_dem_alloc(struct tw_dem *d, int n, int nthreads)
 
 	memset(d, 0, sizeof(*d));
 	d->n = n;
-	d->x = calloc(3 * N, sizeof(double));
-	d->v = calloc(3 * N, sizeof(double));
+	d->x = calloc(3 * N + 4, sizeof(double)); /* + 4: read as rows of four */
+	d->v = calloc(3 * N + 4, sizeof(double)); /* + 4: read as rows of four */
 	d->f = calloc(3 * N, sizeof(double));
-	d->w = calloc(3 * N, sizeof(double));
+	d->w = calloc(3 * N + 4, sizeof(double)); /* + 4: read as rows of four */
 	d->tq = calloc(3 * N, sizeof(double));
 	d->r = calloc(N, sizeof(double));
 	d->m = calloc(N, sizeof(double));
@@ -301,7 +304,9 @@ int tw_dem_neighbours(struct tw_dem *d)
 			int a = old_start[i], ae = old_start[i + 1], b = ns[i], be = ns[i + 1];
 			while (a < ae && b < be) {
 				if (old_j[a] == nj[b]) {
-					memcpy(nft + 3 * b, old_ft + 3 * a, 3 * sizeof(double));
+					for (int c = 0; c < 3; c++)
+						nft[(size_t)c * m + b] =
+						    old_ft[(size_t)c * old_n + a];
 					a++, b++;
 				} else if (old_j[a] < nj[b]) {
 					a++;
@@ -368,8 +373,8 @@ int tw_dem_neighbours(struct tw_dem *d)
 static inline __attribute__((always_inline)) void
 pair_loop(int k0, int k1, const int *restrict pi, const int *restrict pj, const double *restrict x,
 	  const double *restrict v, const double *restrict w, const double *restrict r,
-	  const double *restrict knl, double *restrict ftl, double *restrict out, double dt,
-	  double kr, double mu)
+	  const double *restrict knl, double *restrict fta, double *restrict ftb,
+	  double *restrict ftc, double *restrict out, double dt, double kr, double mu)
 {
 	for (int k = k0; k < k1; k++) {
 		const int i = pi[k], j = pj[k];
@@ -395,7 +400,7 @@ pair_loop(int k0, int k1, const int *restrict pi, const int *restrict pj, const 
 		vcx -= vn * nx, vcy -= vn * ny, vcz -= vn * nz;
 		/* the spring in the current tangent plane, incremented, capped (the scale is
 		 * computed always and used when it slips: a select, not a branch) */
-		ft0 = ftl[3 * k], ft1 = ftl[3 * k + 1], ft2 = ftl[3 * k + 2];
+		ft0 = fta[k], ft1 = ftb[k], ft2 = ftc[k];
 		fdot = ft0 * nx + ft1 * ny + ft2 * nz;
 		ft0 -= fdot * nx + ks * vcx * dt;
 		ft1 -= fdot * ny + ks * vcy * dt;
@@ -408,7 +413,7 @@ pair_loop(int k0, int k1, const int *restrict pi, const int *restrict pj, const 
 		ft1 = on ? ft1 * sc : 0.0;
 		ft2 = on ? ft2 * sc : 0.0;
 		fo = on ? fn : 0.0;
-		ftl[3 * k] = ft0, ftl[3 * k + 1] = ft1, ftl[3 * k + 2] = ft2;
+		fta[k] = ft0, ftb[k] = ft1, ftc[k] = ft2;
 		/* force on j (-F on i); n × ft, which gives the torques -ri n × ft on i and
 		 * -rj n × ft on j */
 		out[8 * k] = fo * nx + ft0;
@@ -428,16 +433,138 @@ pair_loop(int k0, int k1, const int *restrict pi, const int *restrict pj, const 
 
 static void pairs_any(struct tw_dem *d, int k0, int k1)
 {
-	pair_loop(k0, k1, d->nb_i, d->nb_j, d->x, d->v, d->w, d->r, d->nb_kn, d->nb_ft, d->nb_out,
-		  d->dt, 1.0 / d->kn_ks, d->mu);
+	pair_loop(k0, k1, d->nb_i, d->nb_j, d->x, d->v, d->w, d->r, d->nb_kn, d->nb_ft,
+		  d->nb_ft + d->nb_n, d->nb_ft + 2 * (size_t)d->nb_n, d->nb_out, d->dt,
+		  1.0 / d->kn_ks, d->mu);
 }
 
 #if defined(__x86_64__) && defined(__GNUC__)
+/*
+ * The pair loop by hand for AVX2, four pairs at a time: each pair's particles are read as rows
+ * of (x, y, z, ·) and turned into columns (two unpacks and a lane permutation per three
+ * columns), the records written back as rows the same way. The arithmetic is pair_loop's,
+ * operation by operation (no fused multiply-add: the target has none), so that the bits are
+ * the same; the rest of a range (fewer than four pairs) goes through pair_loop.
+ */
+#define V __m256d
+
+/* Columns x, y, z of the rows p + 3 id[0..3] (each row read as four doubles: the arrays
+ * have room for one more). */
+static inline __attribute__((always_inline, target("avx2"))) void
+columns3(const double *p, const int *id, V *cx, V *cy, V *cz)
+{
+	V a0 = _mm256_loadu_pd(p + 3 * id[0]), a1 = _mm256_loadu_pd(p + 3 * id[1]);
+	V a2 = _mm256_loadu_pd(p + 3 * id[2]), a3 = _mm256_loadu_pd(p + 3 * id[3]);
+	V t0 = _mm256_unpacklo_pd(a0, a1), t1 = _mm256_unpackhi_pd(a0, a1);
+	V t2 = _mm256_unpacklo_pd(a2, a3), t3 = _mm256_unpackhi_pd(a2, a3);
+
+	*cx = _mm256_permute2f128_pd(t0, t2, 0x20);
+	*cy = _mm256_permute2f128_pd(t1, t3, 0x20);
+	*cz = _mm256_permute2f128_pd(t0, t2, 0x31);
+}
+
+/* Rows of four columns, stored at o, o + 8, o + 16, o + 24 (aligned). */
+static inline __attribute__((always_inline, target("avx2"))) void rows4(double *o, V c0, V c1, V c2,
+									V c3)
+{
+	V t0 = _mm256_unpacklo_pd(c0, c1), t1 = _mm256_unpackhi_pd(c0, c1);
+	V t2 = _mm256_unpacklo_pd(c2, c3), t3 = _mm256_unpackhi_pd(c2, c3);
+
+	_mm256_store_pd(o, _mm256_permute2f128_pd(t0, t2, 0x20));
+	_mm256_store_pd(o + 8, _mm256_permute2f128_pd(t1, t3, 0x20));
+	_mm256_store_pd(o + 16, _mm256_permute2f128_pd(t0, t2, 0x31));
+	_mm256_store_pd(o + 24, _mm256_permute2f128_pd(t1, t3, 0x31));
+}
+
 static __attribute__((target("avx2"))) void pairs_avx2(struct tw_dem *d, int k0, int k1)
 {
-	pair_loop(k0, k1, d->nb_i, d->nb_j, d->x, d->v, d->w, d->r, d->nb_kn, d->nb_ft, d->nb_out,
-		  d->dt, 1.0 / d->kn_ks, d->mu);
+	const double *x = d->x, *v = d->v, *w = d->w, *r = d->r, *knl = d->nb_kn;
+	const int *pi = d->nb_i, *pj = d->nb_j;
+	double *fta = d->nb_ft, *ftb = fta + d->nb_n, *ftc = ftb + d->nb_n, *out = d->nb_out;
+	const V dt = _mm256_set1_pd(d->dt), kr = _mm256_set1_pd(1.0 / d->kn_ks),
+		mu = _mm256_set1_pd(d->mu), one = _mm256_set1_pd(1.0);
+	int k = k0;
+
+	for (; k + 4 <= k1; k += 4) {
+		const int *ii = pi + k, *jj = pj + k;
+		V xi, yi, zi, xj, yj, zj, vix, viy, viz, vjx, vjy, vjz, wix, wiy, wiz, wjx, wjy,
+		    wjz;
+		V ri, rj, rs, dx, dy, dz, d2, on, inv, dist, nx, ny, nz, kn, ks, fn, vcx, vcy, vcz,
+		    vn;
+		V ft0, ft1, ft2, fdot, ftm, lim, slip, sc, fo, sl;
+
+		columns3(x, ii, &xi, &yi, &zi);
+		columns3(x, jj, &xj, &yj, &zj);
+		ri = _mm256_set_pd(r[ii[3]], r[ii[2]], r[ii[1]], r[ii[0]]);
+		rj = _mm256_set_pd(r[jj[3]], r[jj[2]], r[jj[1]], r[jj[0]]);
+		rs = _mm256_add_pd(ri, rj);
+		dx = _mm256_sub_pd(xj, xi);
+		dy = _mm256_sub_pd(yj, yi);
+		dz = _mm256_sub_pd(zj, zi);
+		d2 = _mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy)),
+				   _mm256_mul_pd(dz, dz));
+		on = _mm256_cmp_pd(d2, _mm256_mul_pd(rs, rs), _CMP_NGE_UQ); /* !(d2 >= rs²) */
+		inv = _mm256_div_pd(one, _mm256_sqrt_pd(d2));
+		dist = _mm256_mul_pd(d2, inv);
+		nx = _mm256_mul_pd(dx, inv);
+		ny = _mm256_mul_pd(dy, inv);
+		nz = _mm256_mul_pd(dz, inv);
+		kn = _mm256_loadu_pd(knl + k);
+		ks = _mm256_mul_pd(kn, kr);
+		fn = _mm256_mul_pd(kn, _mm256_sub_pd(rs, dist));
+		columns3(v, ii, &vix, &viy, &viz);
+		columns3(v, jj, &vjx, &vjy, &vjz);
+		columns3(w, ii, &wix, &wiy, &wiz);
+		columns3(w, jj, &wjx, &wjy, &wjz);
+#define CROSS(a, b, c, e) _mm256_sub_pd(_mm256_mul_pd(a, b), _mm256_mul_pd(c, e))
+		vcx = _mm256_sub_pd(_mm256_sub_pd(_mm256_sub_pd(vjx, vix),
+						  _mm256_mul_pd(rj, CROSS(wjy, nz, wjz, ny))),
+				    _mm256_mul_pd(ri, CROSS(wiy, nz, wiz, ny)));
+		vcy = _mm256_sub_pd(_mm256_sub_pd(_mm256_sub_pd(vjy, viy),
+						  _mm256_mul_pd(rj, CROSS(wjz, nx, wjx, nz))),
+				    _mm256_mul_pd(ri, CROSS(wiz, nx, wix, nz)));
+		vcz = _mm256_sub_pd(_mm256_sub_pd(_mm256_sub_pd(vjz, viz),
+						  _mm256_mul_pd(rj, CROSS(wjx, ny, wjy, nx))),
+				    _mm256_mul_pd(ri, CROSS(wix, ny, wiy, nx)));
+		vn = _mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(vcx, nx), _mm256_mul_pd(vcy, ny)),
+				   _mm256_mul_pd(vcz, nz));
+		vcx = _mm256_sub_pd(vcx, _mm256_mul_pd(vn, nx));
+		vcy = _mm256_sub_pd(vcy, _mm256_mul_pd(vn, ny));
+		vcz = _mm256_sub_pd(vcz, _mm256_mul_pd(vn, nz));
+		ft0 = _mm256_loadu_pd(fta + k);
+		ft1 = _mm256_loadu_pd(ftb + k);
+		ft2 = _mm256_loadu_pd(ftc + k);
+		fdot = _mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(ft0, nx), _mm256_mul_pd(ft1, ny)),
+				     _mm256_mul_pd(ft2, nz));
+		ft0 = _mm256_sub_pd(ft0, _mm256_add_pd(_mm256_mul_pd(fdot, nx),
+						       _mm256_mul_pd(_mm256_mul_pd(ks, vcx), dt)));
+		ft1 = _mm256_sub_pd(ft1, _mm256_add_pd(_mm256_mul_pd(fdot, ny),
+						       _mm256_mul_pd(_mm256_mul_pd(ks, vcy), dt)));
+		ft2 = _mm256_sub_pd(ft2, _mm256_add_pd(_mm256_mul_pd(fdot, nz),
+						       _mm256_mul_pd(_mm256_mul_pd(ks, vcz), dt)));
+		ftm = _mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(ft0, ft0), _mm256_mul_pd(ft1, ft1)),
+				    _mm256_mul_pd(ft2, ft2));
+		lim = _mm256_mul_pd(mu, fn);
+		slip = _mm256_div_pd(lim, _mm256_sqrt_pd(ftm));
+		sl = _mm256_cmp_pd(ftm, _mm256_mul_pd(lim, lim), _CMP_GT_OQ);
+		sc = _mm256_blendv_pd(one, slip, sl);
+		ft0 = _mm256_and_pd(on, _mm256_mul_pd(ft0, sc));
+		ft1 = _mm256_and_pd(on, _mm256_mul_pd(ft1, sc));
+		ft2 = _mm256_and_pd(on, _mm256_mul_pd(ft2, sc));
+		fo = _mm256_and_pd(on, fn);
+		_mm256_storeu_pd(fta + k, ft0);
+		_mm256_storeu_pd(ftb + k, ft1);
+		_mm256_storeu_pd(ftc + k, ft2);
+		rows4(out + 8 * (size_t)k, _mm256_add_pd(_mm256_mul_pd(fo, nx), ft0),
+		      _mm256_add_pd(_mm256_mul_pd(fo, ny), ft1),
+		      _mm256_add_pd(_mm256_mul_pd(fo, nz), ft2), CROSS(ny, ft2, nz, ft1));
+		rows4(out + 8 * (size_t)k + 4, CROSS(nz, ft0, nx, ft2), CROSS(nx, ft1, ny, ft0), fo,
+		      _mm256_and_pd(on, one));
+#undef CROSS
+	}
+	pairs_any(d, k, k1);
 }
+#undef V
 #endif
 
 static void (*pick_pairs(void))(struct tw_dem *, int, int)

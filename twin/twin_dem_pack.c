@@ -214,7 +214,8 @@ static int record_contacts(struct tw_dem *d, struct tw_packing *p)
 			tw_dem_contact_k(d, d->r[i], d->r[j], &kn, &ks);
 			c->fn = ov > 0 ? kn * ov : 0;
 			c->gap = -ov;
-			memcpy(c->ft, d->nb_ft + 3 * k, sizeof(c->ft));
+			for (int a = 0; a < 3; a++)
+				c->ft[a] = d->nb_ft[(size_t)a * d->nb_n + k];
 		}
 		for (int w = 0; w < 6; w++) {
 			int ax = w >> 1, hi = w & 1;

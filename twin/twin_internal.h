@@ -295,7 +295,7 @@ struct tw_dem {
 	double wall_force[6];	/* the normal force each wall takes, N */
 	/* neighbour list over pairs i < j (CSR), with the tangential spring force of each */
 	int *nb_start, *nb_j;
-	double *nb_ft;
+	double *nb_ft;		/* component c of pair k at nb_ft[c * nb_n + k] */
 	double *nb_kn;		/* normal stiffness of each listed pair */
 	unsigned char *near_wall; /* particle within reach of a wall at the last list build */
 	int nb_n, nb_cap;
