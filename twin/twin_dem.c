@@ -655,9 +655,12 @@ static inline double sgn(double v)
 	return (double)((v > 0) - (v < 0));
 }
 
+typedef double v4d __attribute__((vector_size(32))); /* GCC's generic vectors */
+
 /* Particles [i0, i1) (i0 a multiple of TW_BLK): their contacts summed, walls, gravity,
  * damping, the update; the blocks' diagnostics (normal force, contacts, unbalanced force). */
-static void particles(struct tw_dem *d, int i0, int i1, struct tw_wall_log *wl)
+static inline __attribute__((always_inline)) void particles_body(struct tw_dem *d, int i0, int i1,
+								 struct tw_wall_log *wl)
 {
 	double *restrict f = d->f, *restrict tq = d->tq, *restrict v = d->v, *restrict w = d->w;
 	double *restrict x = d->x;
@@ -678,23 +681,30 @@ static void particles(struct tw_dem *d, int i0, int i1, struct tw_wall_log *wl)
 			double *fi = f + 3 * i, *ti = tq + 3 * i, *vi = v + 3 * i, *wi = w + 3 * i;
 			double *xi = x + 3 * i;
 			const double ri = r[i], mi = minv[i], Ii = Iinv[i];
-			double fx = 0, fy = 0, fz = 0, tx = 0, ty = 0, tz = 0;
-			double ox = 0, oy = 0, oz = 0, px = 0, py = 0, pz = 0;
+			/* the sums of the pairs where i is j: the force on j (+F, written as
+			 * − (−1) F) and −ri n × ft; of its own row: −F, −ri n × ft, and the
+			 * block's normal forces and contacts (− (−1) fn): four lanes at a time,
+			 * each lane the sum a loop of scalars would make */
+			const v4d m_in1 = {-1, -1, -1, ri}, m_in2 = {ri, ri, 0, 0};
+			const v4d m_own1 = {1, 1, 1, ri}, m_own2 = {ri, ri, -1, -1};
+			v4d in1 = {0, 0, 0, 0}, in2 = {0, 0, 0, 0}, own1 = {0, 0, 0, 0};
+			v4d own2 = {0, 0, csum, ncon};
 
 			for (int q = in_start[i]; q < in_start[i + 1]; q++) {
-				const double *o = out + 8 * in_k[q];
-				fx += o[0], fy += o[1], fz += o[2];
-				tx -= ri * o[3], ty -= ri * o[4], tz -= ri * o[5];
+				const v4d *o = (const v4d *)(out + 8 * (size_t)in_k[q]);
+				in1 -= o[0] * m_in1;
+				in2 -= o[1] * m_in2;
 			}
 			for (int k = start[i]; k < start[i + 1]; k++) {
-				const double *o = out + 8 * k;
-				ox -= o[0], oy -= o[1], oz -= o[2];
-				px -= ri * o[3], py -= ri * o[4], pz -= ri * o[5];
-				csum += o[6];
-				ncon += o[7];
+				const v4d *o = (const v4d *)(out + 8 * (size_t)k);
+				own1 -= o[0] * m_own1;
+				own2 -= o[1] * m_own2;
 			}
-			fi[0] = fx + ox, fi[1] = fy + oy, fi[2] = fz + oz;
-			ti[0] = tx + px, ti[1] = ty + py, ti[2] = tz + pz;
+			csum = own2[2], ncon = own2[3];
+			fi[0] = in1[0] + own1[0], fi[1] = in1[1] + own1[1],
+			fi[2] = in1[2] + own1[2];
+			ti[0] = in1[3] + own1[3], ti[1] = in2[0] + own2[0],
+			ti[2] = in2[1] + own2[1];
 			fi[2] -= m[i] * g;
 			if (near[i] && (whist[i] || wall_touch(d, xi, ri)))
 				whist[i] = wall_forces(d, i, fi, ti, vi, wi, xi, wl);
@@ -719,6 +729,30 @@ static void particles(struct tw_dem *d, int i0, int i1, struct tw_wall_log *wl)
 		d->blk[4 * (b0 / TW_BLK) + 2] = usum;
 		d->blk[4 * (b0 / TW_BLK) + 3] = moved > lim;
 	}
+}
+
+static void particles_any(struct tw_dem *d, int i0, int i1, struct tw_wall_log *wl)
+{
+	particles_body(d, i0, i1, wl);
+}
+
+#if defined(__x86_64__) && defined(__GNUC__)
+static __attribute__((target("avx2"))) void particles_avx2(struct tw_dem *d, int i0, int i1,
+							   struct tw_wall_log *wl)
+{
+	particles_body(d, i0, i1, wl);
+}
+#endif
+
+static void particles(struct tw_dem *d, int i0, int i1, struct tw_wall_log *wl)
+{
+#if defined(__x86_64__) && defined(__GNUC__)
+	if (d->pairs == pairs_avx2) {
+		particles_avx2(d, i0, i1, wl);
+		return;
+	}
+#endif
+	particles_any(d, i0, i1, wl);
 }
 
 /* ---- two threads ------------------------------------------------------------------------------
