@@ -649,13 +649,19 @@ static unsigned char wall_forces(const struct tw_dem *d, int i, double *fi, doub
 	return held;
 }
 
-/* sgn(v) as -1, 0, 1 without a branch */
-static inline double sgn(double v)
-{
-	return (double)((v > 0) - (v < 0));
-}
-
 typedef double v4d __attribute__((vector_size(32))); /* GCC's generic vectors */
+typedef long long v4l __attribute__((vector_size(32)));
+
+/* Cundall's local damping, F − α|F| sgn v lane by lane, as F − (α|F| with the sign of v) where
+ * v > 0 or v < 0 and F − 0 elsewhere: the same bits as with sgn v (α|F| · (−1) is −α|F|
+ * exactly), without a branch or a conversion from an integer. */
+static inline __attribute__((always_inline)) void damp(v4d *F, double a, const v4d *v)
+{
+	const v4l sign = {INT64_MIN, INT64_MIN, INT64_MIN, INT64_MIN};
+	v4l s = (v4l)(a * (v4d)((v4l)*F & ~sign)) | ((v4l)*v & sign);
+
+	*F -= (v4d)(s & ((*v > 0) | (*v < 0))); /* NaN: no damping, as sgn gave 0 */
+}
 
 /* Particles [i0, i1) (i0 a multiple of TW_BLK): their contacts summed, walls, gravity,
  * damping, the update; the blocks' diagnostics (normal force, contacts, unbalanced force). */
@@ -709,13 +715,19 @@ static inline __attribute__((always_inline)) void particles_body(struct tw_dem *
 			if (near[i] && (whist[i] || wall_touch(d, xi, ri)))
 				whist[i] = wall_forces(d, i, fi, ti, vi, wi, xi, wl);
 			usum += fabs(fi[0]) + fabs(fi[1]) + fabs(fi[2]);
-			for (int c = 0; c < 3; c++) {
-				double F = fi[c], T = ti[c];
-				F -= a * fabs(F) * sgn(vi[c]);
-				T -= a * fabs(T) * sgn(wi[c]);
-				vi[c] += F * mi * dt;
-				wi[c] += T * Ii * dt;
-				xi[c] += vi[c] * dt;
+			{
+				v4d F = {fi[0], fi[1], fi[2], 0}, T = {ti[0], ti[1], ti[2], 0};
+				v4d V = {vi[0], vi[1], vi[2], 0}, W = {wi[0], wi[1], wi[2], 0};
+
+				damp(&F, a, &V);
+				damp(&T, a, &W);
+				V += F * mi * dt;
+				W += T * Ii * dt;
+				for (int c = 0; c < 3; c++) {
+					vi[c] = V[c];
+					wi[c] = W[c];
+					xi[c] += V[c] * dt;
+				}
 			}
 			{
 				const double ex = xi[0] - xl[3 * i], ey = xi[1] - xl[3 * i + 1],
