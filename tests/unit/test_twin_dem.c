@@ -4,7 +4,8 @@
  * spring grows as ks times the slip until the Coulomb limit μ fn; a sphere oscillating on a
  * wall keeps its energy without damping and, with Cundall's local damping α, loses the share
  * (1 − α)/(1 + α) of it each half cycle; the neighbour list finds every pair a brute-force
- * search finds.
+ * search finds; two threads give the same positions, velocities and forces as one, bit for
+ * bit.
  */
 #include <setjmp.h>
 #include <stdarg.h>
@@ -177,6 +178,65 @@ static void neighbour_list_finds_every_pair(void **state)
 	tw_dem_free(&d);
 }
 
+/* A box of 13 × 13 × 14 spheres pressed together, shaken, with friction, gravity and walls:
+ * `steps` steps on `threads` threads. */
+static void shaken_box(struct tw_dem *d, int threads, int steps)
+{
+	gsl_rng *rng = gsl_rng_alloc(gsl_rng_mt19937);
+	const int m = 13, n = m * m * 14;
+	const double a = 2e-3;
+
+	assert_int_equal(tw_dem_alloc(d, n, threads), 0);
+	for (int i = 0; i < n; i++) {
+		d->r[i] = 0.52 * a * (1 + 0.1 * gsl_rng_uniform(rng));
+		d->x[3 * i] = (i % m + 0.5) * a;
+		d->x[3 * i + 1] = ((i / m) % m + 0.5) * a;
+		d->x[3 * i + 2] = (i / (m * m) + 0.5) * a;
+		for (int c = 0; c < 3; c++)
+			d->v[3 * i + c] = 0.05 * (gsl_rng_uniform(rng) - 0.5);
+	}
+	for (int k = 0; k < 3; k++) {
+		d->lo[k] = 0;
+		d->hi[k] = (k < 2 ? m : 14) * a;
+		d->wall_on[2 * k] = d->wall_on[2 * k + 1] = 1;
+	}
+	d->E = 100e6;
+	d->kn_ks = 1.4;
+	d->mu = 0.45;
+	d->mu_wall = 0.3;
+	d->damp = 0.7;
+	d->g = 9.81;
+	d->skin = 0.05e-3;
+	tw_dem_masses(d, 2600, 1);
+	for (int k = 0; k < steps; k++)
+		tw_dem_step(d);
+	gsl_rng_free(rng);
+}
+
+static void two_threads_give_the_same_bits_as_one(void **state)
+{
+	struct tw_dem a, b;
+	size_t v3;
+
+	(void)state;
+	shaken_box(&a, 1, 150);
+	shaken_box(&b, 2, 150);
+	assert_true(a.n > 2000); /* large enough for the second thread */
+	assert_true(a.rebuilds > 2 && a.ncontacts > a.n);
+	assert_int_equal(a.rebuilds, b.rebuilds);
+	v3 = 3 * (size_t)a.n * sizeof(double);
+	assert_memory_equal(a.x, b.x, v3);
+	assert_memory_equal(a.v, b.v, v3);
+	assert_memory_equal(a.w, b.w, v3);
+	assert_memory_equal(a.f, b.f, v3);
+	assert_memory_equal(a.tq, b.tq, v3);
+	assert_memory_equal(a.wall_force, b.wall_force, sizeof(a.wall_force));
+	assert_int_equal(a.ncontacts, b.ncontacts);
+	assert_true(a.mean_unbal == b.mean_unbal && a.mean_contact == b.mean_contact);
+	tw_dem_free(&a);
+	tw_dem_free(&b);
+}
+
 int main(void)
 {
 	const struct CMUnitTest tests[] = {
@@ -184,6 +244,7 @@ int main(void)
 		cmocka_unit_test(shear_grows_as_ks_slip_until_coulomb),
 		cmocka_unit_test(local_damping_removes_its_share_each_half_cycle),
 		cmocka_unit_test(neighbour_list_finds_every_pair),
+		cmocka_unit_test(two_threads_give_the_same_bits_as_one),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
 }
