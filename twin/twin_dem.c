@@ -779,7 +779,7 @@ struct spin_barrier {
 	pthread_cond_t cv;
 };
 
-#define TW_SPINS 4000
+#define TW_SPINS 500
 
 static void bar_wait(struct spin_barrier *b)
 {
