@@ -186,6 +186,105 @@ class TwinAsTruth(TempDirTest):
         self.assertIn("none.conf: cannot read the twin's configuration", p.stderr)
 
 
+class TwinTriaxial(TempDirTest):
+    def test_triaxial_reports_a_quasi_static_modulus_and_its_envelope(self):
+        """A coarse packing (13.2 mm cut, ~500 spheres) for speed: three tests at the study's
+        confining stresses, their peaks on the Mohr-Coulomb line it reports."""
+        p = run(["twin", "--rig", self.rig, "--triaxial", "--size-cut", "13.2", "--json"],
+                check=0)
+        o = json.loads(p.stdout)
+        tests = o["tests"]
+        self.assertEqual([t["confining_kPa"] for t in tests], [27.6, 68.9, 103.4])
+        peaks = [t["peak_deviator_kPa"] for t in tests]
+        self.assertLess(peaks[0], peaks[1])
+        self.assertLess(peaks[1], peaks[2])
+        # σ1 = N σ3 + 2 c √N with sin φ = (N - 1) / (N + 1): the reported φ and c give the
+        # peaks back (a least-squares line through three points: within a few kPa)
+        sphi = np.sin(np.radians(o["friction_deg"]))
+        N = (1 + sphi) / (1 - sphi)
+        for t in tests:
+            s3 = t["confining_kPa"]
+            s1 = N * s3 + 2 * o["cohesion_kPa"] * np.sqrt(N)
+            self.assertAlmostEqual(s1 - s3, t["peak_deviator_kPa"], delta=12.0)
+        self.assertGreater(o["friction_deg"], 20.0)
+        self.assertLess(o["friction_deg"], 40.0)
+        # a granular sample stiffens with confinement; E50 read from the platen's start-up
+        # transient (the deviator jumping within 10^-4 of strain) made the lowest confinement's
+        # the largest (100 against 70 MPa here, 568 against 98 at the default cut)
+        E = [t["E_MPa"] for t in tests]
+        self.assertTrue(all(e > 0 for e in E), E)
+        self.assertLess(E[0], 1.2 * E[1])
+        self.assertLess(E[0], 1.2 * E[2])
+        self.assertIn("E50", p.stderr)
+
+
+class TwinAlongsideByDefault(TempDirTest):
+    """The shipped rig.conf: the simulated gauges sample the twin and the twin alongside is the
+    same twin, so a simulated test is coherent: no deviation flag, predictions on the gauges."""
+    TRUTH = "twin"
+    ALONGSIDE = "twin"
+
+    def test_shipped_default_raises_no_flag_and_predicts_every_gauge(self):
+        with open(self.rig, encoding="utf-8") as f:
+            self.assertIn('twin = { model = "twin";', f.read())
+        # the continuum gravel for speed (the shipped twin.conf is DEM)
+        self.edit("twin.conf", 'gravel_model = "dem";', 'gravel_model = "linear";')
+        out = self.path("s.h5")
+        p = run(["run", "--sim", "--speed", "max", "--final", "0", "--quiet", "-o", out, "-c",
+                 self.rig], check=0)
+        self.assertIn('twin "twin":', p.stderr)
+        with h5py.File(out, "r") as f:
+            kinds = [k.decode() for k in f["events"]["kind"]]
+            v = f["acq/values"][:, :5]
+            tw = f["twin/strain"][:]
+            self.assertEqual(f["twin/time"].shape[0], f["acq/time"].shape[0])
+        self.assertNotIn("deviation", kinds)
+        self.assertNotIn("alarm", kinds)
+        d = v - tw
+        # what parts them is the gauges' noise (0.5 µε) and the chamber's reading of the air
+        self.assertLess(np.sqrt(np.mean(d ** 2)), 1.0)
+        self.assertLess(np.abs(d).max(), 6.0)
+
+
+class PacedRunTheMachineCannotKeep(TempDirTest):
+    """--speed far beyond what the machine can do, with the twin alongside: the clock waits for
+    the work (the twin's too) rather than running ahead of its data, and the run ends with
+    coherent numbers."""
+    ALONGSIDE = "twin"
+
+    def test_the_clock_waits_for_the_work_and_the_run_ends(self):
+        self.edit("twin.conf", 'gravel_model = "dem";', 'gravel_model = "linear";')
+        out = self.path("s.h5")
+        # before: the chamber's clock ran to 100632 s while the scans were at 8000 (α "—"),
+        # the twin fell hours behind, dropped the air it could not queue, and the end waited
+        # for it with a ring of 266 rows: it never ended
+        p = run(["run", "--sim", "--speed", "1000000", "--final", "0", "-o", out, "-c",
+                 self.rig], check=0, timeout=180)
+        self.assertIn("could not keep --speed 1e+06", p.stderr)
+        rows, _ = summary_rows(p.stdout)
+        # the free rows of RIG.md (36.2, 32.3) as a run at --speed max gives them
+        self.assertAlmostEqual(rows[("free", "1/5")], 36.2, delta=0.15)
+        self.assertAlmostEqual(rows[("free", "3/5")], 32.3, delta=0.15)
+        with h5py.File(out, "r") as f:
+            ev = f["events"][:]
+            self.assertEqual(f["twin/time"].shape[0], f["acq/time"].shape[0])
+            self.assertTrue(np.all(np.isfinite(f["twin/strain"][:])))
+        self.assertLessEqual(ev["time"].max(), 7 * 3600 + 1)
+        # a simulated run waits for its twin as for any work: no reading dropped, none late
+        alarms = [e["text"].decode() for e in ev if e["kind"] == b"alarm"]
+        self.assertEqual([a for a in alarms if "queue full" in a or "twin behind" in a], [])
+
+
+def summary_rows(stdout):
+    """{(specimen, gauge): α} from the run's summary table."""
+    rows = {}
+    for line in stdout.splitlines():
+        m = re.match(r"^\s+(free|composite|reference)\s+(\S+)\s+(-?[\d.]+)\s*$", line)
+        if m:
+            rows[(m.group(1), m.group(2))] = float(m.group(3))
+    return rows, None
+
+
 class TwinDem(TempDirTest):
     def test_small_dem_composite_from_an_empty_cache(self):
         """A coarse DEM (size cut 13.2 mm): the packing is made, cached, and used again."""
