@@ -295,17 +295,33 @@ struct tw_dem {
 	double wall_force[6];	/* the normal force each wall takes, N */
 	/* neighbour list over pairs i < j (CSR), with the tangential spring force of each */
 	int *nb_start, *nb_j;
-	double *nb_ft;
+	double *nb_ft;		/* component c of pair k at nb_ft[c * nb_n + k] */
 	double *nb_kn;		/* normal stiffness of each listed pair */
 	unsigned char *near_wall; /* particle within reach of a wall at the last list build */
 	int nb_n, nb_cap;
 	double *xlist, skin, rmax;
 	int rebuilds;
 	double *wall_ft;	/* 6 walls × 3 per particle */
+	unsigned char *wall_hist; /* per particle: the walls whose wall_ft may be nonzero */
 	long steps;
+	/* the step's two phases (twin_dem.c): each pair's row, the pairs where each particle is
+	 * j (CSR, by i), each pair's contact (8 doubles: force on j, n × ft, fn, in contact) */
+	int *nb_i, *in_start, *in_k;
+	double *nb_out;
+	void (*pairs)(struct tw_dem *d, int k0, int k1);
+	double *blk;		/* per 256 particles: normal force, contacts, unbalanced force,
+				 * whether one has moved half the skin */
+	int moved;		/* a particle has moved half the skin since the list was made */
+	struct tw_wall_log {	/* per part of a step: the walls' normal forces, particle order */
+		int *k;
+		double *fn;
+		int n;
+	} wlog[3];
+	int *wall_k;		/* room for the logs: 6 per particle */
+	double *wall_fn;
+	int band_end;		/* the first part's rows reach the second's particles up to here */
 	/* threads */
 	int nthreads;
-	double *fbuf;		/* per extra thread: force and torque (6 n) */
 	void *pool;
 	/* diagnostics of the last step */
 	double mean_unbal, mean_contact;
@@ -317,6 +333,8 @@ void tw_dem_free(struct tw_dem *d);
 /* Sets real and (scaled) inertial masses from the radii and density; scale_inertia makes the
  * smallest particles' critical step apply to all (density scaling), and the time step. */
 void tw_dem_masses(struct tw_dem *d, double density, int scale_inertia);
+/* Makes the neighbour list; call it after moving particles or changing radii yourself (the
+ * steps rebuild it when they have moved a particle half the skin). */
 int tw_dem_neighbours(struct tw_dem *d);
 /* One explicit cycle; returns the unbalanced-force ratio (mean unbalanced / mean contact). */
 double tw_dem_step(struct tw_dem *d);
