@@ -61,6 +61,7 @@ void tw_fd_free(struct tw_fd *fd)
 	free(fd->xeig);
 	free(fd->yield);
 	free(fd->ext);
+	tw_mc_work_free(fd->mcw);
 	tw_sp_free(&fd->sp);
 	memset(fd, 0, sizeof(*fd));
 }
@@ -393,8 +394,8 @@ static double mean_abs(const double *v, int n)
 	return n ? s / n : 0;
 }
 
-/* Updates the base's active set from the displacements; 1 if it changed. */
-static int update_support(struct tw_fd *fd)
+/* Updates the supports' contact from the displacements; 1 if it changed. */
+int tw_fd_update_support(struct tw_fd *fd)
 {
 	int changed = 0;
 
@@ -468,6 +469,10 @@ int tw_fd_solve(struct tw_fd *fd, double tol, int max_iter)
 	int it = 0, rc;
 	double *ep_new = NULL;
 
+	if (getenv("TCRIG_MC_FIXED"))
+		fd->mc_fixed_point = 1;
+	if (fd->mc && !fd->mc_fixed_point)
+		return tw_mc_solve(fd, tol, max_iter);
 	if (fd->mc) {
 		ep_new = malloc((size_t)fd->nzone * 6 * sizeof(double));
 		if (!ep_new)
@@ -481,7 +486,7 @@ int tw_fd_solve(struct tw_fd *fd, double tol, int max_iter)
 		if (rc < 0)
 			break;
 		if (fd->nsup) {
-			int ch = update_support(fd);
+			int ch = tw_fd_update_support(fd);
 
 			if (ch < 0) {
 				rc = -EDOM;
@@ -510,6 +515,8 @@ int tw_fd_solve(struct tw_fd *fd, double tol, int max_iter)
 					add_eigen_load(fd, z, d, fd->tmp);
 			}
 			unb = mean_abs(fd->tmp, fd->neq);
+			if (getenv("TCRIG_TWIN_DEBUG"))
+				fprintf(stderr, "twin: mc fixed %d: %d yielding, ratio %.3g\n", it, fd->nyield, unb / app);
 			memcpy(fd->ep, ep_new, (size_t)fd->nzone * 6 * sizeof(double));
 			if (unb <= tol * app || it >= max_iter)
 				break;
