@@ -113,7 +113,8 @@ struct tc_twin_info {
 	char effects[256];	/* enabled effects, "alpha_T,film" */
 	char calibrate[256];	/* effects.calibrate: those the diagnosis fits to a session */
 	char packing[TC_PATH_LEN]; /* DEM: the cache file used */
-	double worst_ratio;	/* DEM: the largest unbalanced-force ratio a step ended with */
+	double worst_ratio;	/* DEM, mc: the largest unbalanced-force ratio a step ended with */
+	int unconverged;	/* mc: steps stopped at max_iterations above the tolerance */
 	double max_bond_MPa;	/* DEM: the largest stress an interlayer bond has carried */
 };
 

@@ -61,7 +61,6 @@ void tw_fd_free(struct tw_fd *fd)
 	free(fd->xeig);
 	free(fd->yield);
 	free(fd->ext);
-	tw_mc_work_free(fd->mcw);
 	tw_sp_free(&fd->sp);
 	memset(fd, 0, sizeof(*fd));
 }
@@ -316,6 +315,8 @@ void tw_fd_reset(struct tw_fd *fd)
 	memset(fd->xeig, 0, (size_t)fd->nzone * 6 * sizeof(double));
 	memset(fd->ext, 0, (size_t)fd->neq * sizeof(double));
 	memset(fd->yield, 0, (size_t)fd->nzone);
+	fd->mc_worst = 0;
+	fd->mc_unconverged = 0;
 }
 
 /* f += V Bcᵀ D e for a zone's eigenstrain e (6). */
@@ -394,8 +395,8 @@ static double mean_abs(const double *v, int n)
 	return n ? s / n : 0;
 }
 
-/* Updates the supports' contact from the displacements; 1 if it changed. */
-int tw_fd_update_support(struct tw_fd *fd)
+/* Updates the base's active set from the displacements; 1 if it changed. */
+static int update_support(struct tw_fd *fd)
 {
 	int changed = 0;
 
@@ -469,10 +470,6 @@ int tw_fd_solve(struct tw_fd *fd, double tol, int max_iter)
 	int it = 0, rc;
 	double *ep_new = NULL;
 
-	if (getenv("TCRIG_MC_FIXED"))
-		fd->mc_fixed_point = 1;
-	if (fd->mc && !fd->mc_fixed_point)
-		return tw_mc_solve(fd, tol, max_iter);
 	if (fd->mc) {
 		ep_new = malloc((size_t)fd->nzone * 6 * sizeof(double));
 		if (!ep_new)
@@ -486,7 +483,7 @@ int tw_fd_solve(struct tw_fd *fd, double tol, int max_iter)
 		if (rc < 0)
 			break;
 		if (fd->nsup) {
-			int ch = tw_fd_update_support(fd);
+			int ch = update_support(fd);
 
 			if (ch < 0) {
 				rc = -EDOM;
@@ -516,10 +513,16 @@ int tw_fd_solve(struct tw_fd *fd, double tol, int max_iter)
 			}
 			unb = mean_abs(fd->tmp, fd->neq);
 			if (getenv("TCRIG_TWIN_DEBUG"))
-				fprintf(stderr, "twin: mc fixed %d: %d yielding, ratio %.3g\n", it, fd->nyield, unb / app);
+				fprintf(stderr, "twin: mc iteration %d: %d zones yield, ratio %.3g\n",
+					it, fd->nyield, unb / fmax(app, 1e-300));
 			memcpy(fd->ep, ep_new, (size_t)fd->nzone * 6 * sizeof(double));
-			if (unb <= tol * app || it >= max_iter)
+			if (unb <= tol * app || it >= max_iter) {
+				double ratio = unb / fmax(app, 1e-300);
+
+				fd->mc_worst = fmax(fd->mc_worst, ratio);
+				fd->mc_unconverged += ratio > tol;
 				break;
+			}
 		}
 	}
 	if (fd->mc && rc >= 0) {

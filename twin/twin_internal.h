@@ -237,8 +237,8 @@ struct tw_fd {
 	double mc_G, mc_K, mc_phi, mc_c, mc_t;
 	double *ext;		/* external nodal forces (DEM coupling wall), neq */
 	int nyield;
-	int mc_fixed_point;	/* mc by the initial-strain fixed point (else Newton) */
-	struct tw_mc_work *mcw; /* the Newton solver's work (twin_mc_solve.c) */
+	double mc_worst;	/* mc: the largest ratio a solve ended with since the reset */
+	int mc_unconverged;	/* mc: solves stopped at max_iter above the tolerance */
 };
 
 struct tw_fd_params {
@@ -259,9 +259,6 @@ void tw_fd_free(struct tw_fd *fd);
  * iterations (>= 1) or a negative errno. */
 int tw_fd_solve(struct tw_fd *fd, double tol, int max_iter);
 void tw_fd_reset(struct tw_fd *fd);
-/* The supports' contact from the displacements (rank-one changes of the factor): 1 if it
- * changed, 0 if not, negative on error. */
-int tw_fd_update_support(struct tw_fd *fd);
 /* fd->rhs := gravity + external forces + the zones' eigenstrain loads. */
 void tw_fd_rhs(struct tw_fd *fd);
 /* Displacement component c at a point (full-specimen coordinates) of block b. */
@@ -276,15 +273,6 @@ int tw_fd_vtk(const struct tw_fd *fd, const char *path, const double *u0);
  * yielded. Non-associated, no dilation; tension cut-off. */
 int tw_mc_return(double sig[6], double G, double K, double phi, double c, double t_cut);
 void tw_eig_sym3(const double a[6], double w[3], double v[3][3]);
-
-/* ---- the mc continuum's equilibrium (twin_mc_solve.c) ------------------------------------- */
-
-/* Newton on the exact residual for the Mohr–Coulomb gravel (fd->mc), to an unbalanced-force
- * ratio tol; commits the plastic strains. Returns the elastic solves (>= 1) or a negative
- * errno. */
-int tw_mc_solve(struct tw_fd *fd, double tol, int max_iter);
-struct tw_mc_work;
-void tw_mc_work_free(struct tw_mc_work *w);
 
 /* ---- DEM (twin_dem.c: the explicit kernel; twin_dem_pack.c: the packing) ------------------ */
 

@@ -394,6 +394,8 @@ void tw_mech_info(const struct tw_specimen *sp, struct tc_twin_info *info)
 		info->zones = me->fd.blk[0].nx * me->fd.blk[0].ny * me->fd.blk[0].nz *
 			      (me->fd.quarter ? 4 : 1);
 		info->bonds = me->fd.nspr;
+		info->worst_ratio = me->fd.mc_worst;
+		info->unconverged = me->fd.mc_unconverged;
 	}
 }
 
