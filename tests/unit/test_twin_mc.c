@@ -1,0 +1,199 @@
+/*
+ * test_twin_mc.c - the Mohr–Coulomb gravel (`mc`) against closed forms: a trial stress beyond
+ * the shear face returns along the non-dilatant flow (σ1 − f/2, σ2, σ3 + f/2 in any principal
+ * frame), one beyond the tension cut-off along its associated flow, an elastic one stays; and a
+ * composite whose cooled beam makes the gravel yield along the interface converges (the
+ * initial-strain iteration, to a ratio of 1e-8) to a state in equilibrium whose yielding zones
+ * lie on the yield surface and whose others lie inside it.
+ */
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdlib.h>
+#include <string.h>
+#include <cmocka.h>
+
+#include "tc_assert.h"
+
+#include "../../twin/twin_internal.h"
+
+/* RIG.md's gravel: E 280 MPa, ν 0.35, φ 37.4°, c 69.1 kPa, tension cut-off 10 kPa */
+#define E_G   280e6
+#define NU_G  0.35
+#define PHI   (37.4 * M_PI / 180)
+#define COH   69.1e3
+#define T_CUT 10e3
+
+static const double G_G = E_G / (2 * (1 + NU_G)), K_G = E_G / (3 * (1 - 2 * NU_G));
+
+/* σ = R diag(p) Rᵀ in Voigt order (xx yy zz yz xz xy), R a fixed rotation. */
+static void rotated(const double p[3], double s[6])
+{
+	const double a = 0.4, b = -0.7, c = 1.1;
+	double R[3][3], Rx[3][3] = {{1, 0, 0}, {0, cos(a), -sin(a)}, {0, sin(a), cos(a)}};
+	double Ry[3][3] = {{cos(b), 0, sin(b)}, {0, 1, 0}, {-sin(b), 0, cos(b)}};
+	double Rz[3][3] = {{cos(c), -sin(c), 0}, {sin(c), cos(c), 0}, {0, 0, 1}}, T[3][3];
+
+	for (int i = 0; i < 3; i++)
+		for (int j = 0; j < 3; j++) {
+			T[i][j] = 0;
+			for (int k = 0; k < 3; k++)
+				T[i][j] += Ry[i][k] * Rz[k][j];
+		}
+	for (int i = 0; i < 3; i++)
+		for (int j = 0; j < 3; j++) {
+			R[i][j] = 0;
+			for (int k = 0; k < 3; k++)
+				R[i][j] += Rx[i][k] * T[k][j];
+		}
+	memset(s, 0, 6 * sizeof(double));
+	for (int k = 0; k < 3; k++) {
+		s[0] += p[k] * R[0][k] * R[0][k];
+		s[1] += p[k] * R[1][k] * R[1][k];
+		s[2] += p[k] * R[2][k] * R[2][k];
+		s[3] += p[k] * R[1][k] * R[2][k];
+		s[4] += p[k] * R[0][k] * R[2][k];
+		s[5] += p[k] * R[0][k] * R[1][k];
+	}
+}
+
+static void assert_stress(const double *s, const double *expect, double eps)
+{
+	for (int i = 0; i < 6; i++)
+		assert_near(s[i], expect[i], eps);
+}
+
+static void shear_face_returns_along_the_nondilatant_flow(void **state)
+{
+	/* tension positive: σ1 −20, σ2 −100, σ3 −500 kPa; f = σ1 − σ3 + (σ1 + σ3) sin φ − 2c cos φ */
+	double p[3] = {-20e3, -100e3, -500e3}, s[6], want[6];
+	double f = p[0] - p[2] + (p[0] + p[2]) * sin(PHI) - 2 * COH * cos(PHI);
+	double q[3] = {p[0] - f / 2, p[1], p[2] + f / 2};
+
+	(void)state;
+	assert_true(f > 10e3);
+	rotated(p, s);
+	assert_int_equal(tw_mc_return(s, G_G, K_G, PHI, COH, T_CUT), 1);
+	rotated(q, want);
+	assert_stress(s, want, 1e-6 * 500e3);
+	/* on the face, the mean stress kept (no dilation) */
+	assert_near(q[0] - q[2] + (q[0] + q[2]) * sin(PHI) - 2 * COH * cos(PHI), 0, 1e-6);
+	assert_near(s[0] + s[1] + s[2], p[0] + p[1] + p[2], 1e-6);
+}
+
+static void tension_cut_off_returns_along_its_flow(void **state)
+{
+	/* inside the shear face, beyond the cut-off: σ1 to the cut-off, the others by the
+	 * same multiplier times (K − 2G/3) */
+	double p[3] = {30e3, 20e3, 15e3}, s[6], want[6];
+	double a1 = K_G + 4 * G_G / 3, a2 = K_G - 2 * G_G / 3, lam = (p[0] - T_CUT) / a1;
+	double q[3] = {T_CUT, p[1] - lam * a2, p[2] - lam * a2};
+
+	(void)state;
+	assert_true(q[1] < T_CUT);
+	rotated(p, s);
+	assert_int_equal(tw_mc_return(s, G_G, K_G, PHI, COH, T_CUT), 1);
+	rotated(q, want);
+	assert_stress(s, want, 1e-6 * 30e3);
+}
+
+static void elastic_trial_stays(void **state)
+{
+	double p[3] = {-50e3, -150e3, -400e3}, s[6], s0[6];
+
+	(void)state;
+	assert_true(p[0] - p[2] + (p[0] + p[2]) * sin(PHI) - 2 * COH * cos(PHI) < 0);
+	rotated(p, s);
+	memcpy(s0, s, sizeof(s));
+	assert_int_equal(tw_mc_return(s, G_G, K_G, PHI, COH, T_CUT), 0);
+	assert_stress(s, s0, 0);
+}
+
+/* The shear and tension functions of a stress (Pa): the larger of the two. */
+static double yield_fn(const double s[6])
+{
+	double w[3], v[3][3], hi, lo;
+
+	tw_eig_sym3(s, w, v);
+	hi = fmax(w[0], fmax(w[1], w[2]));
+	lo = fmin(w[0], fmin(w[1], w[2]));
+	return fmax(hi - lo + (hi + lo) * sin(PHI) - 2 * COH * cos(PHI), hi - T_CUT);
+}
+
+static void cooled_composite_yields_along_the_interface_in_equilibrium(void **state)
+{
+	struct tw_fd fd;
+	struct tw_fd_params p = {0};
+	double *Ku, res = 0, load = 0, fmax_y = -HUGE_VAL, fmax_e = -HUGE_VAL;
+	int it;
+
+	(void)state;
+	p.quarter = 1;
+	p.L = 0.26, p.W = 0.10, p.H = 0.05, p.Hg = 0.05, p.h = 0.0125;
+	p.E_a = 7.5e9, p.nu_a = 0.25, p.rho_a = 2400;
+	p.E_g = E_G, p.nu_g = NU_G, p.rho_g = 2600 * 0.76;
+	p.kn_area = 550e6 / 1e-3, p.ks_area = p.kn_area;
+	p.gravel_block = 1;
+	assert_int_equal(tw_fd_build(&fd, &p), 0);
+	fd.mc = 1;
+	fd.mc_G = G_G, fd.mc_K = K_G, fd.mc_phi = PHI, fd.mc_c = COH, fd.mc_t = T_CUT;
+	/* the beam cooled by 30 °C at 38e-6/°C, the gravel at 8e-6/°C, in steps of 0.5 °C as the
+	 * twin steps it (the plastic strain follows the path) */
+	for (int k = 1; k <= 60; k++) {
+		for (int z = 0; z < fd.nzone; z++)
+			fd.eps[z] = -0.5 * k * (fd.zmat[z] == 0 ? 38e-6 : 8e-6);
+		it = tw_fd_solve(&fd, 1e-8, 2000);
+		assert_true(it >= 1);
+	}
+	assert_int_equal(fd.mc_unconverged, 0);
+	assert_true(fd.mc_worst <= 1e-8);
+	/* the interface's shear is beyond the cohesion: a part of the gravel yields, not all */
+	assert_true(fd.nyield > 0);
+	assert_true(fd.nyield < fd.blk[1].nx * fd.blk[1].ny * fd.blk[1].nz);
+	/* equilibrium: K u = the load of the eigenstrains and the plastic strains reached */
+	Ku = calloc((size_t)fd.neq, sizeof(double));
+	assert_non_null(Ku);
+	tw_fd_rhs(&fd);
+	tw_sp_matvec(&fd.sp, fd.u, Ku);
+	for (int n = 0; n < fd.neq; n++) {
+		res += fabs(Ku[n] - fd.rhs[n]);
+		load += fabs(fd.rhs[n]);
+	}
+	assert_true(res <= 1e-6 * load);
+	/* the yielding zones on the yield surface, the others inside it */
+	for (int z = 0; z < fd.nzone; z++) {
+		const struct tw_elastic *el = &fd.el[fd.zmat[z]];
+		double e[6], s[6], f;
+
+		if (fd.zmat[z] != 1)
+			continue;
+		tw_fd_zone_strain(&fd, z, e);
+		for (int i = 0; i < 6; i++)
+			e[i] -= fd.ep[6 * z + i] + (i < 3 ? fd.eps[z] : 0);
+		for (int i = 0; i < 6; i++) {
+			s[i] = 0;
+			for (int k = 0; k < 6; k++)
+				s[i] += el->D[i][k] * e[k];
+		}
+		f = yield_fn(s);
+		if (fd.yield[z])
+			fmax_y = fmax(fmax_y, fabs(f));
+		else
+			fmax_e = fmax(fmax_e, f);
+	}
+	assert_true(fmax_y <= 1e-4 * COH);
+	assert_true(fmax_e <= 1e-4 * COH);
+	free(Ku);
+	tw_fd_free(&fd);
+}
+
+int main(void)
+{
+	const struct CMUnitTest tests[] = {
+		cmocka_unit_test(shear_face_returns_along_the_nondilatant_flow),
+		cmocka_unit_test(tension_cut_off_returns_along_its_flow),
+		cmocka_unit_test(elastic_trial_stays),
+		cmocka_unit_test(cooled_composite_yields_along_the_interface_in_equilibrium),
+	};
+	return cmocka_run_group_tests(tests, NULL, NULL);
+}
