@@ -65,7 +65,7 @@ static void assert_stress(const double *s, const double *expect, double eps)
 
 static void shear_face_returns_along_the_nondilatant_flow(void **state)
 {
-	/* tension positive: σ1 −20, σ2 −100, σ3 −500 kPa; f = σ1 − σ3 + (σ1 + σ3) sin φ − 2c cos φ */
+	/* tension positive: σ −20, −100, −500 kPa; f = σ1 − σ3 + (σ1 + σ3) sin φ − 2c cos φ */
 	double p[3] = {-20e3, -100e3, -500e3}, s[6], want[6];
 	double f = p[0] - p[2] + (p[0] + p[2]) * sin(PHI) - 2 * COH * cos(PHI);
 	double q[3] = {p[0] - f / 2, p[1], p[2] + f / 2};
