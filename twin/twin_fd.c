@@ -315,6 +315,8 @@ void tw_fd_reset(struct tw_fd *fd)
 	memset(fd->xeig, 0, (size_t)fd->nzone * 6 * sizeof(double));
 	memset(fd->ext, 0, (size_t)fd->neq * sizeof(double));
 	memset(fd->yield, 0, (size_t)fd->nzone);
+	fd->mc_worst = 0;
+	fd->mc_unconverged = 0;
 }
 
 /* f += V Bcᵀ D e for a zone's eigenstrain e (6). */
@@ -510,9 +512,17 @@ int tw_fd_solve(struct tw_fd *fd, double tol, int max_iter)
 					add_eigen_load(fd, z, d, fd->tmp);
 			}
 			unb = mean_abs(fd->tmp, fd->neq);
+			if (getenv("TCRIG_TWIN_DEBUG"))
+				fprintf(stderr, "twin: mc iteration %d: %d zones yield, ratio %.3g\n",
+					it, fd->nyield, unb / fmax(app, 1e-300));
 			memcpy(fd->ep, ep_new, (size_t)fd->nzone * 6 * sizeof(double));
-			if (unb <= tol * app || it >= max_iter)
+			if (unb <= tol * app || it >= max_iter) {
+				double ratio = unb / fmax(app, 1e-300);
+
+				fd->mc_worst = fmax(fd->mc_worst, ratio);
+				fd->mc_unconverged += ratio > tol;
 				break;
+			}
 		}
 	}
 	if (fd->mc && rc >= 0) {

@@ -237,6 +237,8 @@ struct tw_fd {
 	double mc_G, mc_K, mc_phi, mc_c, mc_t;
 	double *ext;		/* external nodal forces (DEM coupling wall), neq */
 	int nyield;
+	double mc_worst;	/* mc: the largest ratio a solve ended with since the reset */
+	int mc_unconverged;	/* mc: solves stopped at max_iter above the tolerance */
 };
 
 struct tw_fd_params {
