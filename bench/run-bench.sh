@@ -4,11 +4,12 @@ set -eu
 cd "$(dirname "$0")/.."
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
-# the spine's figures are of the run itself: the simple truth model (the shipped default is the
-# FDM-DEM twin, measured below)
+# the spine's figures are of the run itself: the simple truth model and the simple predictor
+# alongside (the shipped default is the FDM-DEM twin for both, measured below)
 mkdir -p "$tmp/cfg"
 cp -r config/program config/materials config/twin.conf "$tmp/cfg/"
-sed 's|truth = "twin";|truth = "simple";|' config/rig.conf >"$tmp/cfg/rig.conf"
+sed -e 's|truth = "twin";|truth = "simple";|' -e 's|model = "twin";|model = "simple";|' \
+	config/rig.conf >"$tmp/cfg/rig.conf"
 
 # best of n wall times of a command, in seconds
 best_of() {
@@ -73,7 +74,7 @@ for g in linear mc dem; do
 	echo "twin: 9-hour -20 °C program, gravel $g: $(echo "$o" | /usr/bin/python3 -c 'import json,sys; o=json.load(sys.stdin); print("%.2f s wall, R %.3f, %d particles" % (o["wall_s"], o["R"], o["particles"]))')"
 done
 w=$(best_of 1 quiet ./build/tcrig run --sim --speed max --final -20 --quiet -o "$tmp/t.h5" -c config/rig.conf)
-echo "run: 9-hour -20 °C simulated test whose gauges sample the twin (DEM gravel, the shipped default): $w s"
+echo "run: 9-hour -20 °C simulated test, the shipped default (make run): the gauges sample the twin and the twin alongside is the twin (DEM gravel): $w s"
 
 # ---- the diagnosis (issue 7): a 9-hour session at 1 Hz with relaxation hidden, all candidates ---
 sed -e 's/gravel_model = "dem";/gravel_model = "linear";/' config/twin.conf >"$tmp/lin.conf"
