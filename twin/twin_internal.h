@@ -421,8 +421,10 @@ struct tw_specimen {
 	int rc;
 	/* adaptive mechanics steps: the change (°C's worth) and the time that trigger the next
 	 * step, the largest error of the values carried between steps (µε), the air at the last
-	 * two steps */
-	double dT_next, dt_next, step_err_max, air_mech[2];
+	 * two steps, and how much finer than the configured steps they may go (1 unless the air
+	 * has just changed course) */
+	double dT_next, dt_next, step_err_max, air_mech[2], step_floor;
+	int kink; /* the air changed course since the last step */
 	double wall_thermal, wall_mech; /* seconds spent, for the benchmarks */
 };
 

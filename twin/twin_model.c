@@ -233,11 +233,16 @@ static double max_change_C(struct tw_specimen *sp);
  * estimate (carried_value); at a step the solved value shows how far that carried value had
  * drifted: the step's error, which grows as the square of the change since the last step. The
  * change that triggers the next step is set so that its error stays near step_tolerance_ue
- * (twin.conf; 0: the configured steps, fixed), never finer than max_dT_C (no more steps than the
- * configured ones) nor more than STEP_MAX_X times coarser. When the air changes course (its
- * mean rate since the last step departs from the last interval's by STEP_KINK_C_S, as at the end
- * of the ramp) the steps start again from max_dT_C and step_s. The time between steps while the
- * field moves at all grows and shrinks with the change, from step_s up to STEP_MAX_X times it.
+ * (twin.conf; 0: the configured steps, fixed), never finer than max_dT_C nor more than
+ * STEP_MAX_X times coarser. When the air changes course (it is STEP_KINK_OFF_C away from where
+ * the last interval's rate would have put it, as at the start and the end of the ramp)
+ * the steps start again STEP_KINK_X times finer than max_dT_C and step_s, and may stay that
+ * fine until a step's error is back within the tolerance: the field's shape changes fastest
+ * there, and at the configured steps a gauge's carried value was 2 µε off in the first ten
+ * minutes of the ramp (the calibrated composite's upper gauge; a twin beside the test stepping
+ * at other times was 5 µε apart, the deviation band). The time between steps while the field
+ * moves at all grows and shrinks with the change, from step_s up to STEP_MAX_X times it. A
+ * specimen at rest starts as after a kink.
  * The Mohr–Coulomb gravel keeps the configured steps: its plastic strain is integrated along
  * the path, and its initial-strain iteration stops at a ratio whose residual error (0.1–0.3 %
  * of α, up to 12 % of its small R) coarser steps would carry further (README: speed). So does every specimen while an
@@ -245,29 +250,48 @@ static double max_change_C(struct tw_specimen *sp);
  * see.
  */
 #define STEP_MAX_X 8.0
-#define STEP_KINK_C_S (1.0 / 3600)
+#define STEP_KINK_X 4.0
+#define STEP_KINK_OFF_C 0.15
+
+/* Whether this specimen's steps follow their error (adapt_step), or stay the configured ones. */
+static int steps_adapt(const struct tw_specimen *sp)
+{
+	const struct tw_cfg *c = &sp->model->cfg;
+
+	return c->step_tol > 0 && !(sp->kind == TW_COMPOSITE && c->gravel == TC_GRAVEL_MC) &&
+	       !tw_has_stress_update(sp->model);
+}
 
 static void adapt_step(struct tw_specimen *sp, double change, double interval, double err)
 {
 	const struct tw_cfg *c = &sp->model->cfg;
 	double grow = err > 0 ? 0.9 * sqrt(c->step_tol / err) : 2.0, next;
 
-	if (c->step_tol <= 0 || (sp->kind == TW_COMPOSITE && c->gravel == TC_GRAVEL_MC) ||
-	    tw_has_stress_update(sp->model))
+	if (!steps_adapt(sp))
 		return;
+	if (sp->kink) {
+		/* the step the kink called: what it carried was the old course's error; the
+		 * next ones start fine */
+		sp->kink = 0;
+		sp->dT_next = c->max_dT * sp->step_floor;
+		sp->dt_next = c->step_s * sp->step_floor;
+		return;
+	}
+	if (err <= c->step_tol)
+		sp->step_floor = 1;
 	if (grow > 2)
 		grow = 2;
 	if (grow < 0.5)
 		grow = 0.5;
 	next = change * grow;
-	if (next < c->max_dT)
-		next = c->max_dT;
+	if (next < c->max_dT * sp->step_floor)
+		next = c->max_dT * sp->step_floor;
 	if (next > STEP_MAX_X * c->max_dT)
 		next = STEP_MAX_X * c->max_dT;
 	sp->dT_next = next;
 	next = interval * grow;
-	if (next < c->step_s)
-		next = c->step_s;
+	if (next < c->step_s * sp->step_floor)
+		next = c->step_s * sp->step_floor;
 	if (next > STEP_MAX_X * c->step_s)
 		next = STEP_MAX_X * c->step_s;
 	sp->dt_next = next;
@@ -348,14 +372,19 @@ static int specimen_advance(struct tw_specimen *sp, double t_from, double t_to, 
 		w1 = tc_wall_now();
 		sp->wall_thermal += w1 - w0;
 		ch = max_change_C(sp);
-		if (sp->nmech >= 2 && (sp->dT_next > c->max_dT || sp->dt_next > c->step_s) &&
+		if (sp->nmech >= 2 && steps_adapt(sp) && sp->step_floor == 1 &&
 		    t > sp->t_mech[1]) {
 			double r0 = (sp->air_mech[1] - sp->air_mech[0]) / (sp->t_mech[1] - sp->t_mech[0]);
 			double r1 = (air - sp->air_mech[1]) / (t - sp->t_mech[1]);
+			/* the air this far from where the last rate would have it (a chamber's air
+			 * reads to ±0.05 °C) */
+			double off = fabs(r1 - r0) * (t - sp->t_mech[1]);
 
-			if (fabs(r1 - r0) > STEP_KINK_C_S) {
-				sp->dT_next = c->max_dT;
-				sp->dt_next = c->step_s;
+			if (off > STEP_KINK_OFF_C) {
+				sp->step_floor = 1 / STEP_KINK_X;
+				sp->dT_next = c->max_dT * sp->step_floor;
+				sp->dt_next = c->step_s * sp->step_floor;
+				sp->kink = 1;
 			}
 		}
 		/* mechanics when the temperatures have moved; and at least every step_s while an
@@ -387,6 +416,16 @@ static void specimen_reset(struct tw_specimen *sp)
 	sp->steps = 0;
 	sp->dT_next = sp->model->cfg.max_dT;
 	sp->dt_next = sp->model->cfg.step_s;
+	sp->step_floor = 1;
+	sp->kink = 0;
+	if (steps_adapt(sp)) {
+		/* from rest, the first steps are as after a kink: until two steps are solved, a
+		 * gauge carries its plane-section estimate whole (slope 1), which the composite's
+		 * upper gauge follows only by two thirds at the start of the ramp */
+		sp->step_floor = 1 / STEP_KINK_X;
+		sp->dT_next *= sp->step_floor;
+		sp->dt_next *= sp->step_floor;
+	}
 	sp->step_err_max = 0;
 	sp->air_mech[0] = sp->air_mech[1] = sp->model->T0;
 	sp->wall_thermal = sp->wall_mech = 0;
