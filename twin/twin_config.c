@@ -210,40 +210,52 @@ static int parse_interlayer(const struct tc_cfg_ctx *cx, const config_setting_t 
 }
 
 /* Calibration parameters by name: config name, address, SI factor, bounds (config units). */
+struct tw_param_entry {
+	const char *name;
+	size_t off; /* of the double in struct tw_cfg */
+	double scale, lo, hi;
+};
+
+static const struct tw_param_entry tw_params[] = {
+	{"dem.contact_modulus_MPa", offsetof(struct tw_cfg, contact_modulus), 1e6, 1, 1e5},
+	{"interlayer.thickness_mm", offsetof(struct tw_cfg, il_thickness), 1e-3, 0.05, 10},
+	{"interlayer.pb_modulus_MPa", offsetof(struct tw_cfg, pb_modulus), 1e6, 1, 1e5},
+	{"interlayer.coverage", offsetof(struct tw_cfg, il_coverage), 1, 0.02, 1},
+	/* RIG.md: the coat is sprayed ±1 cm over the contact area */
+	{"interlayer.penetration_mm", offsetof(struct tw_cfg, crust_h), 1e-3, 0, 10},
+	/* from unbound (the gravel's 280 MPa) to a lean bitumen-bound macadam at low
+	 * temperature (README: the bound crust) */
+	{"interlayer.crust_modulus_MPa", offsetof(struct tw_cfg, crust_E), 1e6, 280, 2000},
+	/* the continuum gravel's modulus under the bonded beam: from RIG.md's triaxial-level
+	 * 280 MPa to ten times it (a compacted crushed stone's small-strain, interlocked
+	 * stiffness; README: the calibration) */
+	{"gravel.E_MPa", offsetof(struct tw_cfg, g_E), 1e6, 280, 2800},
+	/* granular layers' resilient Poisson ratios */
+	{"gravel.nu", offsetof(struct tw_cfg, g_nu), 1, 0.15, 0.45},
+	{"mould.wall_friction", offsetof(struct tw_cfg, wall_friction), 1, 0, 2},
+	{"dem.friction", offsetof(struct tw_cfg, friction), 1, 0.01, 2},
+};
+
 int tw_cfg_param(struct tw_cfg *c, const char *name, double **addr, double *scale, double *lo,
 		 double *hi)
 {
-	struct entry {
-		const char *name;
-		double *p;
-		double scale, lo, hi;
-	} tab[] = {
-		{"dem.contact_modulus_MPa", &c->contact_modulus, 1e6, 1, 1e5},
-		{"interlayer.thickness_mm", &c->il_thickness, 1e-3, 0.05, 10},
-		{"interlayer.pb_modulus_MPa", &c->pb_modulus, 1e6, 1, 1e5},
-		{"interlayer.coverage", &c->il_coverage, 1, 0.02, 1},
-		/* RIG.md: the coat is sprayed ±1 cm over the contact area */
-		{"interlayer.penetration_mm", &c->crust_h, 1e-3, 0, 10},
-		/* from unbound (the gravel's 280 MPa) to a lean bitumen-bound macadam at low
-		 * temperature (README: the bound crust) */
-		{"interlayer.crust_modulus_MPa", &c->crust_E, 1e6, 280, 2000},
-		{"mould.wall_friction", &c->wall_friction, 1, 0, 2},
-		{"dem.friction", &c->friction, 1, 0.01, 2},
-	};
+	char known[512];
+	size_t len = 0;
 
-	for (size_t i = 0; i < TC_ARRAY_SIZE(tab); i++)
-		if (strcmp(tab[i].name, name) == 0) {
-			*addr = tab[i].p;
-			*scale = tab[i].scale;
-			*lo = tab[i].lo;
-			*hi = tab[i].hi;
+	for (size_t i = 0; i < TC_ARRAY_SIZE(tw_params); i++) {
+		const struct tw_param_entry *e = &tw_params[i];
+
+		if (strcmp(e->name, name) == 0) {
+			*addr = (double *)((char *)c + e->off);
+			*scale = e->scale;
+			*lo = e->lo;
+			*hi = e->hi;
 			return 0;
 		}
-	return tc_err(-EINVAL, "no calibration parameter \"%s\" (known: dem.contact_modulus_MPa, "
-			       "interlayer.thickness_mm, interlayer.pb_modulus_MPa, "
-			       "interlayer.coverage, interlayer.penetration_mm, "
-			       "interlayer.crust_modulus_MPa, mould.wall_friction, dem.friction)",
-		      name);
+		len += (size_t)snprintf(known + len, len < sizeof(known) ? sizeof(known) - len : 0,
+					"%s%s", i ? ", " : "", e->name);
+	}
+	return tc_err(-EINVAL, "no calibration parameter \"%s\" (known: %s)", name, known);
 }
 
 static int parse_calibration(const struct tc_cfg_ctx *cx, const config_setting_t *tw,
@@ -563,6 +575,12 @@ int tw_cfg_load(struct tw_cfg *c, const struct tc_config *rig, const struct tc_t
 	CHK(rc);
 	CHK(parse_interlayer(&cx, g, c));
 	CHK(parse_effects(&cx, tw, c));
+	/* continuum gravel: the rig's gravel material (the calibrated block may set its E, ν) */
+	c->g_E = rig->gravel.E_MPa * 1e6;
+	c->g_nu = rig->gravel.nu;
+	c->g_phi = rig->gravel.friction_deg * M_PI / 180;
+	c->g_c = rig->gravel.cohesion_kPa * 1e3;
+	c->g_t = rig->gravel.tension_cutoff_kPa * 1e3;
 	CHK(parse_calibration(&cx, tw, c));
 #undef CHK
 out:
@@ -570,12 +588,6 @@ out:
 	if (rc < 0)
 		return rc;
 
-	/* continuum gravel: the rig's gravel material */
-	c->g_E = rig->gravel.E_MPa * 1e6;
-	c->g_nu = rig->gravel.nu;
-	c->g_phi = rig->gravel.friction_deg * M_PI / 180;
-	c->g_c = rig->gravel.cohesion_kPa * 1e3;
-	c->g_t = rig->gravel.tension_cutoff_kPa * 1e3;
 	c->alpha0 = mean_free_rows(&rig->mixture);
 	c->lid_stress = rig->mixture.density_kg_m3 * TW_G * c->beam[2];
 	TRY(parse_material_twin(rig, c));

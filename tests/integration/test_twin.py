@@ -104,6 +104,13 @@ class TwinCommand(TempDirTest):
         sa, sf = steps(p.stderr), steps(q.stderr)
         self.assertEqual(len(sa), 3)
         self.assertTrue(all(x < y for x, y in zip(sa, sf)), "%s vs %s" % (sa, sf))
+        # and the values carried between the steps stay near the solved ones, at the ramp's
+        # start and end too (3.6 µε at the end of the ramp when the air's change of course
+        # was seen late)
+        off = [float(m) for m in re.findall(r"carried values off by ([\d.]+) µε at most",
+                                            p.stderr)]
+        self.assertEqual(len(off), 3)
+        self.assertLess(max(off), 2.0, p.stderr)
 
     def test_vtk_files_over_time(self):
         out = self.path("vtk")
@@ -138,21 +145,27 @@ class TwinUnderSanitizers(TempDirTest):
         self.assertAlmostEqual(o["alpha"]["free-1/5"], 36.2, delta=0.02 * 36.2)
 
 
-class TwinCrust(TempDirTest):
-    def test_the_bound_crust_restrains_the_composite(self):
-        """Linear gravel, 10 -> 0 °C: the shipped (calibrated) crust restrains the beam more
-        than RIG.md's gravel alone (R 0.03), within the crust's reach (R < 0.07); without
-        it the composite is the gravel's, and the free beams do not notice."""
+class TwinCalibrated(TempDirTest):
+    def test_the_calibrated_gravel_restrains_as_the_lab(self):
+        """Linear gravel, 10 -> 0 °C: the shipped calibration (the gravel's modulus under the
+        beam) gives RIG.md's SMA13 R (0.12) within 0.02; RIG.md's 280 MPa gravel gives 0.032;
+        the free beams do not notice; the calibrated gravel restrains the lower gauge more
+        than the upper (it bends the beam, held at its bottom)."""
         args = ["twin", "--rig", self.rig, "--gravel", "linear", "--final", "0", "--json"]
-        with_crust = json.loads(run(args, check=0).stdout)
-        without = json.loads(run(args + ["--set", "interlayer.penetration_mm=0"],
-                                 check=0).stdout)
-        self.assertGreater(with_crust["R"], without["R"] + 0.01)
-        self.assertLess(with_crust["R"], 0.07)
-        self.assertAlmostEqual(without["R"], 0.032, delta=0.004)
+        cal = json.loads(run(args, check=0).stdout)
+        rig = json.loads(run(args + ["--set", "gravel.E_MPa=280"], check=0).stdout)
+        self.assertAlmostEqual(cal["R"], 0.12, delta=0.02)
+        self.assertAlmostEqual(rig["R"], 0.032, delta=0.004)
         for g in ("free-1/5", "free-3/5"):
-            self.assertEqual(with_crust["alpha"][g], without["alpha"][g])
-        self.assertLess(with_crust["alpha"]["composite-3/5"], without["alpha"]["composite-3/5"])
+            self.assertEqual(cal["alpha"][g], rig["alpha"][g])
+        a = cal["alpha"]
+        self.assertGreater(1 - a["composite-3/5"] / a["free-3/5"],
+                           1 - a["composite-1/5"] / a["free-1/5"])
+        # the bound crust (not calibrated; interlayer.penetration_mm) adds to it
+        crust = json.loads(run(args + ["--set", "interlayer.penetration_mm=10", "--set",
+                                       "interlayer.crust_modulus_MPa=2000"],
+                               check=0).stdout)
+        self.assertGreater(crust["R"], cal["R"] + 0.01)
 
 
 class TwinAsTruth(TempDirTest):
@@ -243,9 +256,15 @@ class TwinAlongsideByDefault(TempDirTest):
         self.assertNotIn("deviation", kinds)
         self.assertNotIn("alarm", kinds)
         d = v - tw
-        # what parts them is the gauges' noise (0.5 µε) and the chamber's reading of the air
+        # what parts them is the gauges' noise (0.5 µε), the chamber's reading of the air and
+        # the values the two twins carry between their mechanics steps, taken at other times:
+        # over a minute, within 3 µε on every gauge (5.7 µε on the composite's upper gauge at
+        # the start of the ramp while a twin from rest carried its gauges' free strain whole)
         self.assertLess(np.sqrt(np.mean(d ** 2)), 1.0)
         self.assertLess(np.abs(d).max(), 6.0)
+        minute = np.array([np.convolve(d[:, j], np.ones(60) / 60, "valid")
+                           for j in range(d.shape[1])])
+        self.assertLess(np.abs(minute).max(), 3.0)
 
 
 class PacedRunTheMachineCannotKeep(TempDirTest):
@@ -289,12 +308,12 @@ class TwinDem(TempDirTest):
         """A coarse DEM (size cut 13.2 mm): the packing is made, cached, and used again."""
         cache = self.path("cache")
         args = ["twin", "--rig", self.rig, "--cache", cache, "--gravel", "dem", "--size-cut",
-                "13.2", "--final", "0", "--json"]
+                "13.2", "--final", "0", "--json", "--set", "interlayer.penetration_mm=10"]
         p = run(args, check=0)
         o = json.loads(p.stdout)
         self.assertGreater(o["particles"], 200)
         self.assertIn("making the gravel packing", p.stderr)
-        # the shipped crust binds the contacts in the layer's top
+        # a crust binds the contacts in the layer's top
         m = re.search(r"(\d+) bonded pairs in the crust", p.stderr)
         self.assertIsNotNone(m, p.stderr)
         self.assertGreater(int(m.group(1)), 20)

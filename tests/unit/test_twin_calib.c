@@ -1,8 +1,8 @@
 /*
  * test_twin_calib.c - the calibration's configuration: `tcrig twin --calibrate` rewrites only
  * twin.conf's calibrated block, and the twin reads back what it wrote (the bound crust's
- * penetration and modulus, the gravel model the calibration runs); a crust outside its bounds
- * is refused with the file, the line and the bounds, in twin.conf and on --set.
+ * penetration and modulus, the gravel's modulus over its material's, the gravel model the
+ * calibration runs); a crust outside its bounds is refused with the file, the line and the bounds, in twin.conf and on --set.
  */
 #include <setjmp.h>
 #include <stdarg.h>
@@ -96,8 +96,9 @@ static void calibrated_block_is_rewritten_and_read_back(void **state)
 	assert_near(c.crust_h, 7.25e-3, 1e-12);
 	assert_near(c.crust_E, 1990e6, 1e-3);
 	assert_int_equal(c.cal_gravel, TC_GRAVEL_LINEAR);
-	assert_int_equal(c.ncal, 2);
-	assert_string_equal(c.cal[0], "interlayer.penetration_mm");
+	/* the shipped calibration's parameter list */
+	assert_int_equal(c.ncal, 1);
+	assert_string_equal(c.cal[0], "gravel.E_MPa");
 	tc_config_free(&rig);
 	unlink(conf);
 	free(before);
@@ -154,10 +155,64 @@ static void crust_out_of_bounds_is_refused_with_its_line(void **state)
 	free(bad);
 }
 
+/* The calibrated block sets the continuum gravel's modulus over the gravel material's (RIG.md's
+ * 280 MPa), and --set over both; ν stays the material's. */
+static void calibrated_gravel_modulus_overrides_the_material(void **state)
+{
+	struct tc_config rig;
+	struct tc_calib_result res;
+	struct tc_twin_opts o;
+	struct tw_cfg c;
+	char path[] = "/tmp/tcrig-test-calib-XXXXXX";
+	char *text;
+	int fd = mkstemp(path);
+
+	(void)state;
+	assert_true(fd >= 0);
+	close(fd);
+	text = slurp("config/twin.conf");
+	spit(path, text);
+	memset(&res, 0, sizeof(res));
+	res.nparam = 1;
+	snprintf(res.name[0], sizeof(res.name[0]), "gravel.E_MPa");
+	res.value[0] = 912.5;
+	res.lo[0] = 280, res.hi[0] = 2800;
+	for (int k = 0; k < 6; k++)
+		res.alpha_meas[k] = res.alpha_model[k] = 30;
+	assert_int_equal(tc_twin_calibration_write(path, &res), 0);
+
+	assert_int_equal(tc_config_load(&rig, "config/rig.conf"), 0);
+	assert_near(rig.gravel.E_MPa, 280, 1e-12);
+	tc_twin_opts_init(&o);
+	o.config = path;
+	assert_int_equal(tw_cfg_load(&c, &rig, &o), 0);
+	assert_near(c.g_E, 912.5e6, 1e-3);
+	assert_near(c.g_nu, rig.gravel.nu, 1e-12);
+	assert_near(c.crust_h, 0, 1e-15);
+
+	o.nset = 1;
+	o.set_name[0] = "gravel.E_MPa";
+	o.set_value[0] = 500;
+	assert_int_equal(tw_cfg_load(&c, &rig, &o), 0);
+	assert_near(c.g_E, 500e6, 1e-3);
+	o.set_name[0] = "gravel.nu";
+	o.set_value[0] = 0.6;
+	assert_int_equal(tw_cfg_load(&c, &rig, &o), -EINVAL);
+	assert_non_null(strstr(tc_err_msg(), "gravel.nu = 0.6: expected [0.15, 0.45]"));
+	o.set_name[0] = "gravel.modulus";
+	assert_int_equal(tw_cfg_load(&c, &rig, &o), -EINVAL);
+	assert_non_null(strstr(tc_err_msg(), "no calibration parameter \"gravel.modulus\""));
+	assert_non_null(strstr(tc_err_msg(), "gravel.E_MPa, gravel.nu"));
+	tc_config_free(&rig);
+	unlink(path);
+	free(text);
+}
+
 int main(void)
 {
 	const struct CMUnitTest tests[] = {
 		cmocka_unit_test(calibrated_block_is_rewritten_and_read_back),
+		cmocka_unit_test(calibrated_gravel_modulus_overrides_the_material),
 		cmocka_unit_test(crust_out_of_bounds_is_refused_with_its_line),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
