@@ -58,6 +58,7 @@ void tw_fd_free(struct tw_fd *fd)
 	free(fd->eps);
 	free(fd->ep);
 	free(fd->ep_old);
+	free(fd->mc_buf);
 	free(fd->xeig);
 	free(fd->yield);
 	free(fd->ext);
@@ -315,8 +316,12 @@ void tw_fd_reset(struct tw_fd *fd)
 	memset(fd->xeig, 0, (size_t)fd->nzone * 6 * sizeof(double));
 	memset(fd->ext, 0, (size_t)fd->neq * sizeof(double));
 	memset(fd->yield, 0, (size_t)fd->nzone);
+	if (fd->mc_buf)
+		memset(fd->mc_buf, 0, ((size_t)fd->nzone * 26) * sizeof(double));
 	fd->mc_worst = 0;
 	fd->mc_unconverged = 0;
+	fd->mc_halvings = 0;
+	fd->mc_substeps = 0;
 }
 
 /* f += V Bcᵀ D e for a zone's eigenstrain e (6). */
@@ -465,74 +470,223 @@ static int plastic_update(struct tw_fd *fd, double *ep_new)
 	return ny;
 }
 
-int tw_fd_solve(struct tw_fd *fd, double tol, int max_iter)
+/* Unbalanced force of a change d of the gravel zones' plastic strains (6 per zone), into f. */
+static void plastic_load(const struct tw_fd *fd, const double *a, const double *b, double *f)
+{
+	memset(f, 0, (size_t)fd->neq * sizeof(double));
+	for (int z = 0; z < fd->nzone; z++) {
+		double d[6];
+		int any = 0;
+
+		if (fd->zmat[z] != 1)
+			continue;
+		for (int i = 0; i < 6; i++) {
+			d[i] = a[6 * z + i] - b[6 * z + i];
+			any |= d[i] != 0;
+		}
+		if (any)
+			add_eigen_load(fd, z, d, f);
+	}
+}
+
+/* The linear (no mc) equilibrium: one solve, again while the supports' active set changes. */
+static int elastic_solve(struct tw_fd *fd, int max_iter)
 {
 	int it = 0, rc;
-	double *ep_new = NULL;
 
-	if (fd->mc) {
-		ep_new = malloc((size_t)fd->nzone * 6 * sizeof(double));
-		if (!ep_new)
-			return tc_err(-ENOMEM, "twin: out of memory");
-		memcpy(fd->ep, fd->ep_old, (size_t)fd->nzone * 6 * sizeof(double));
-	}
 	for (;;) {
 		it++;
 		tw_fd_rhs(fd);
 		rc = tw_sp_solve(&fd->sp, fd->rhs, fd->u);
 		if (rc < 0)
-			break;
+			return rc;
 		if (fd->nsup) {
 			int ch = update_support(fd);
 
-			if (ch < 0) {
-				rc = -EDOM;
-				break;
-			}
+			if (ch < 0)
+				return -EDOM;
 			if (ch && it < max_iter)
 				continue;
 		}
-		if (!fd->mc)
-			break;
+		return it;
+	}
+}
+
+/* mc's work arrays, made at its first solve: the committed loads (the last step's isotropic
+ * and inelastic eigenstrains), the step's target loads, the return's plastic strains and the
+ * last residual of the relaxation. */
+static int mc_alloc(struct tw_fd *fd)
+{
+	size_t n6 = (size_t)fd->nzone * 6;
+
+	if (fd->mc_buf)
+		return 0;
+	fd->mc_buf = calloc(n6 * 4 + (size_t)fd->nzone * 2, sizeof(double));
+	if (!fd->mc_buf)
+		return tc_err(-ENOMEM, "twin: out of memory");
+	return 0;
+}
+
+/*
+ * The initial-strain iteration of one (sub)step from the committed plastic strains, for the
+ * loads now in fd: each iteration solves the elastic system for the plastic strains, returns
+ * every gravel zone's trial stress to the yield surface and takes the plastic strains that
+ * gives (the fixed point G), relaxed by Irons–Tuck's factor ω (vector Aitken on the plastic
+ * strains: ω ← ω (1 − (r − r')·r / |r − r'|²), r = G(ε) − ε), which takes the slow
+ * contraction where the gravel yields under the beam. Stops when the unbalanced force of
+ * G(ε) − ε is at most tol of the load (then ε = G(ε), the return's own state), at max_iter, or
+ * earlier when it has stalled: MC_STALL iterations without the ratio falling below 0.95 of the
+ * best so far (a yield set cycling, or wandering at a ratio just above the tolerance while
+ * hundreds of zones unload: seen at the end of the ramp, where 100 iterations did not get
+ * there and the halves then converged in 3–8). Returns 1 converged, 0 not, or a negative
+ * error; *iters, the solves made; *ratio, the last ratio.
+ */
+#define MC_START 8  /* the iterations before the stall watch starts */
+#define MC_STALL 32 /* iterations without progress that make a stall */
+
+static int mc_iterate(struct tw_fd *fd, double tol, int max_iter, int *iters, double *ratio)
+{
+	size_t n6 = (size_t)fd->nzone * 6;
+	double *ep_new = fd->mc_buf + 2 * n6, *r_prev = fd->mc_buf + 3 * n6;
+	double best = HUGE_VAL, omega = 1.0;
+	int it = 0, have_prev = 0, rc, since = 0;
+
+	memcpy(fd->ep, fd->ep_old, n6 * sizeof(double));
+	*ratio = HUGE_VAL;
+	for (;;) {
+		double app, unb, dd = 0, dr = 0;
+
+		rc = elastic_solve(fd, max_iter);
+		if (rc < 0)
+			return rc;
+		it += rc;
 		fd->nyield = plastic_update(fd, ep_new);
-		{
-			/* unbalanced force of the change in plastic strain, against the load */
-			double app = mean_abs(fd->rhs, fd->neq), unb;
+		/* unbalanced force of the change in plastic strain, against the load */
+		app = mean_abs(fd->rhs, fd->neq);
+		plastic_load(fd, ep_new, fd->ep, fd->tmp);
+		unb = mean_abs(fd->tmp, fd->neq);
+		*ratio = unb / fmax(app, 1e-300);
+		if (getenv("TCRIG_TWIN_DEBUG"))
+			fprintf(stderr, "twin: mc iteration %d: %d zones yield, ratio %.3g, ω %.2f\n",
+				it, fd->nyield, *ratio, omega);
+		if (unb <= tol * app) {
+			memcpy(fd->ep, ep_new, n6 * sizeof(double));
+			*iters = it;
+			return 1;
+		}
+		if (it >= max_iter)
+			break;
+		/* stalled? */
+		if (it <= MC_START) {
+			best = fmin(best, *ratio);
+			since = it;
+		} else if (*ratio < 0.95 * best) {
+			best = *ratio;
+			since = it;
+		} else if (it - since >= MC_STALL) {
+			break;
+		}
+		/* Irons–Tuck on r = G(ε) − ε over the gravel zones */
+		for (int z = 0; z < fd->nzone; z++) {
+			if (fd->zmat[z] != 1)
+				continue;
+			for (int i = 6 * z; i < 6 * z + 6; i++) {
+				double r = ep_new[i] - fd->ep[i];
 
-			memset(fd->tmp, 0, (size_t)fd->neq * sizeof(double));
-			for (int z = 0; z < fd->nzone; z++) {
-				double d[6];
-				int any = 0;
-
-				for (int i = 0; i < 6; i++) {
-					d[i] = ep_new[6 * z + i] - fd->ep[6 * z + i];
-					any |= d[i] != 0;
+				if (have_prev) {
+					dd += (r - r_prev[i]) * r;
+					dr += (r - r_prev[i]) * (r - r_prev[i]);
 				}
-				if (any)
-					add_eigen_load(fd, z, d, fd->tmp);
-			}
-			unb = mean_abs(fd->tmp, fd->neq);
-			if (getenv("TCRIG_TWIN_DEBUG"))
-				fprintf(stderr, "twin: mc iteration %d: %d zones yield, ratio %.3g\n",
-					it, fd->nyield, unb / fmax(app, 1e-300));
-			memcpy(fd->ep, ep_new, (size_t)fd->nzone * 6 * sizeof(double));
-			if (unb <= tol * app || it >= max_iter) {
-				double ratio = unb / fmax(app, 1e-300);
-
-				fd->mc_worst = fmax(fd->mc_worst, ratio);
-				fd->mc_unconverged += ratio > tol;
-				break;
+				r_prev[i] = r;
 			}
 		}
+		if (have_prev && dr > 0)
+			omega *= 1 - dd / dr;
+		if (!(omega > 0.2 && omega < 20))
+			omega = 1.0;
+		have_prev = 1;
+		for (int z = 0; z < fd->nzone; z++) {
+			if (fd->zmat[z] != 1)
+				continue;
+			for (int i = 6 * z; i < 6 * z + 6; i++)
+				fd->ep[i] += omega * r_prev[i];
+		}
 	}
-	if (fd->mc && rc >= 0) {
-		/* the final displacements for the converged plastic strains */
-		tw_fd_rhs(fd);
-		rc = tw_sp_solve(&fd->sp, fd->rhs, fd->u);
-		memcpy(fd->ep_old, fd->ep, (size_t)fd->nzone * 6 * sizeof(double));
+	/* not converged: the return's own state of the last iteration */
+	memcpy(fd->ep, ep_new, n6 * sizeof(double));
+	*iters = it;
+	return 0;
+}
+
+/*
+ * mc: the step from the committed state (the last step's loads and plastic strains) to the
+ * loads now in fd, in sub-steps: a (sub)step whose iteration does not converge is halved and
+ * tried again from the committed state (the loads in between taken linearly), down to
+ * 1/2^MC_MAX_HALVINGS of the step, where it is accepted as it stands and counted
+ * (mc_unconverged); each one that converges is committed and the next one tried twice as
+ * long. The plastic strain follows the path, so the sub-steps are the integration's, not an
+ * iteration's: a finer one moves the answer by the path's effect only.
+ */
+#define MC_MAX_HALVINGS 6
+
+static int mc_solve(struct tw_fd *fd, double tol, int max_iter)
+{
+	size_t nz = (size_t)fd->nzone, n6 = nz * 6;
+	double *eps_c, *xeig_c, *eps_t, *xeig_t, a = 0, h = 1;
+	int total = 0, rc = mc_alloc(fd);
+
+	if (rc < 0)
+		return rc;
+	xeig_c = fd->mc_buf;
+	xeig_t = fd->mc_buf + n6;
+	eps_c = fd->mc_buf + 4 * n6;
+	eps_t = eps_c + nz;
+	memcpy(eps_t, fd->eps, nz * sizeof(double));
+	memcpy(xeig_t, fd->xeig, n6 * sizeof(double));
+	while (a < 1) {
+		double b = a + h > 1 - 1e-12 ? 1 : a + h, ratio;
+		int iters = 0, ok;
+
+		for (size_t z = 0; z < nz; z++)
+			fd->eps[z] = eps_c[z] + b * (eps_t[z] - eps_c[z]);
+		for (size_t i = 0; i < n6; i++)
+			fd->xeig[i] = xeig_c[i] + b * (xeig_t[i] - xeig_c[i]);
+		ok = mc_iterate(fd, tol, max_iter, &iters, &ratio);
+		if (ok < 0)
+			return ok;
+		total += iters;
+		if (!ok && h > 1.0 / (1 << MC_MAX_HALVINGS)) {
+			h /= 2;
+			fd->mc_halvings++;
+			if (getenv("TCRIG_TWIN_DEBUG"))
+				fprintf(stderr, "twin: mc sub-step %.4f..%.4f did not converge "
+						"(ratio %.3g): halved\n",
+					a, b, ratio);
+			continue;
+		}
+		if (!ok)
+			fd->mc_unconverged++;
+		fd->mc_worst = fmax(fd->mc_worst, ok ? fmin(ratio, tol) : ratio);
+		/* the final displacements for the plastic strains reached; committed */
+		rc = elastic_solve(fd, max_iter);
+		if (rc < 0)
+			return rc;
+		total += rc;
+		memcpy(fd->ep_old, fd->ep, n6 * sizeof(double));
+		if (b < 1)
+			fd->mc_substeps++;
+		a = b;
+		if (ok && h < 1)
+			h *= 2;
 	}
-	free(ep_new);
-	return rc < 0 ? rc : it;
+	memcpy(eps_c, fd->eps, nz * sizeof(double));
+	memcpy(xeig_c, fd->xeig, n6 * sizeof(double));
+	return total;
+}
+
+int tw_fd_solve(struct tw_fd *fd, double tol, int max_iter)
+{
+	return fd->mc ? mc_solve(fd, tol, max_iter) : elastic_solve(fd, max_iter);
 }
 
 double tw_fd_disp(const struct tw_fd *fd, int b, int c, const double xin[3])

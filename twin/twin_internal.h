@@ -238,7 +238,10 @@ struct tw_fd {
 	double *ext;		/* external nodal forces (DEM coupling wall), neq */
 	int nyield;
 	double mc_worst;	/* mc: the largest ratio a solve ended with since the reset */
-	int mc_unconverged;	/* mc: solves stopped at max_iter above the tolerance */
+	int mc_unconverged;	/* mc: (sub)steps accepted above the tolerance, at the finest */
+	int mc_halvings;	/* mc: (sub)steps halved since the reset, for not converging */
+	int mc_substeps;	/* mc: sub-steps committed short of a whole step */
+	double *mc_buf;		/* mc's work (twin_fd.c: mc_alloc) */
 };
 
 struct tw_fd_params {

@@ -396,6 +396,7 @@ void tw_mech_info(const struct tw_specimen *sp, struct tc_twin_info *info)
 		info->bonds = me->fd.nspr;
 		info->worst_ratio = me->fd.mc_worst;
 		info->unconverged = me->fd.mc_unconverged;
+		info->halvings = me->fd.mc_halvings;
 	}
 }
 

@@ -120,31 +120,52 @@ static double yield_fn(const double s[6])
 	return fmax(hi - lo + (hi + lo) * sin(PHI) - 2 * COH * cos(PHI), hi - T_CUT);
 }
 
-static void cooled_composite_yields_along_the_interface_in_equilibrium(void **state)
+/* The unit composite: a quarter of the 260 × 100 × 50 mm beam on 50 mm of RIG.md's gravel,
+ * 12.5 mm zones, the tack coat's springs between them. */
+static void build_composite(struct tw_fd *fd)
 {
-	struct tw_fd fd;
 	struct tw_fd_params p = {0};
-	double *Ku, res = 0, load = 0, fmax_y = -HUGE_VAL, fmax_e = -HUGE_VAL;
-	int it;
 
-	(void)state;
 	p.quarter = 1;
 	p.L = 0.26, p.W = 0.10, p.H = 0.05, p.Hg = 0.05, p.h = 0.0125;
 	p.E_a = 7.5e9, p.nu_a = 0.25, p.rho_a = 2400;
 	p.E_g = E_G, p.nu_g = NU_G, p.rho_g = 2600 * 0.76;
 	p.kn_area = 550e6 / 1e-3, p.ks_area = p.kn_area;
 	p.gravel_block = 1;
-	assert_int_equal(tw_fd_build(&fd, &p), 0);
-	fd.mc = 1;
-	fd.mc_G = G_G, fd.mc_K = K_G, fd.mc_phi = PHI, fd.mc_c = COH, fd.mc_t = T_CUT;
-	/* the beam cooled by 30 °C at 38e-6/°C, the gravel at 8e-6/°C, in steps of 0.5 °C as the
-	 * twin steps it (the plastic strain follows the path) */
-	for (int k = 1; k <= 60; k++) {
-		for (int z = 0; z < fd.nzone; z++)
-			fd.eps[z] = -0.5 * k * (fd.zmat[z] == 0 ? 38e-6 : 8e-6);
-		it = tw_fd_solve(&fd, 1e-8, 2000);
-		assert_true(it >= 1);
+	assert_int_equal(tw_fd_build(fd, &p), 0);
+	fd->mc = 1;
+	fd->mc_G = G_G, fd->mc_K = K_G, fd->mc_phi = PHI, fd->mc_c = COH, fd->mc_t = T_CUT;
+}
+
+/* The beam cooled by 30 °C at 38e-6/°C, the gravel at 8e-6/°C, in n equal steps (the plastic
+ * strain follows the path); the side gauges' strains (µε) at 1/5 and 3/5 of the depth. */
+static void cool_composite(struct tw_fd *fd, int n, double tol, int max_iter, double g[2])
+{
+	for (int k = 1; k <= n; k++) {
+		for (int z = 0; z < fd->nzone; z++)
+			fd->eps[z] = -30.0 * k / n * (fd->zmat[z] == 0 ? 38e-6 : 8e-6);
+		assert_true(tw_fd_solve(fd, tol, max_iter) >= 1);
 	}
+	for (int i = 0; i < 2; i++) {
+		double z = 0.05 + 0.05 * (1 - (i ? 0.6 : 0.2));
+		double a[3] = {0.13 - 0.04, 0.10, z}, b[3] = {0.13 + 0.04, 0.10, z};
+
+		g[i] = (tw_fd_disp(fd, 0, 0, b) - tw_fd_disp(fd, 0, 0, a)) / 0.08 * 1e6;
+	}
+}
+
+/* the 0.5 °C path's gauges, for the coarse paths below */
+static double g_fine[2];
+
+static void cooled_composite_yields_along_the_interface_in_equilibrium(void **state)
+{
+	struct tw_fd fd;
+	double *Ku, res = 0, load = 0, fmax_y = -HUGE_VAL, fmax_e = -HUGE_VAL;
+
+	(void)state;
+	build_composite(&fd);
+	/* in steps of 0.5 °C, as the twin steps it */
+	cool_composite(&fd, 60, 1e-8, 2000, g_fine);
 	assert_int_equal(fd.mc_unconverged, 0);
 	assert_true(fd.mc_worst <= 1e-8);
 	/* the interface's shear is beyond the cohesion: a part of the gravel yields, not all */
@@ -187,6 +208,40 @@ static void cooled_composite_yields_along_the_interface_in_equilibrium(void **st
 	tw_fd_free(&fd);
 }
 
+/*
+ * Cooled in 3 °C steps, where the initial-strain iteration does not converge (it cycles at a
+ * ratio of ~5e-4: the yield set changes by a few zones each iteration), each step is halved
+ * until it does, with 60 iterations or 1000 and a tolerance of 1e-5 or 1e-7 alike: none is
+ * left unconverged, and the answer stops depending on the tolerance and the cap but for the
+ * path the sub-steps take. The plastic strain follows that path (the 0.5 °C path reads 0.2–0.3 %
+ * from these; halving all its steps again moves it by as much), hence the bound: 0.5 % between
+ * the two and from the 0.5 °C path. Without the halving these steps stopped unconverged at the
+ * cap, 1 % from the 0.5 °C path.
+ */
+static void coarse_steps_converge_by_halving_to_a_tolerance_free_answer(void **state)
+{
+	struct tw_fd fd;
+	double g_loose[2], g_tight[2];
+
+	(void)state;
+	assert_true(g_fine[0] < -1000); /* the 0.5 °C path ran (the test before) */
+	build_composite(&fd);
+	cool_composite(&fd, 10, 1e-5, 60, g_loose);
+	assert_int_equal(fd.mc_unconverged, 0);
+	assert_true(fd.mc_halvings > 0);
+	assert_true(fd.mc_worst <= 1e-5);
+	tw_fd_reset(&fd);
+	cool_composite(&fd, 10, 1e-7, 1000, g_tight);
+	assert_int_equal(fd.mc_unconverged, 0);
+	assert_true(fd.mc_worst <= 1e-7);
+	for (int i = 0; i < 2; i++) {
+		assert_near(g_loose[i], g_tight[i], 5e-3 * fabs(g_tight[i]));
+		assert_near(g_loose[i], g_fine[i], 5e-3 * fabs(g_fine[i]));
+		assert_near(g_tight[i], g_fine[i], 5e-3 * fabs(g_fine[i]));
+	}
+	tw_fd_free(&fd);
+}
+
 int main(void)
 {
 	const struct CMUnitTest tests[] = {
@@ -194,6 +249,7 @@ int main(void)
 		cmocka_unit_test(tension_cut_off_returns_along_its_flow),
 		cmocka_unit_test(elastic_trial_stays),
 		cmocka_unit_test(cooled_composite_yields_along_the_interface_in_equilibrium),
+		cmocka_unit_test(coarse_steps_converge_by_halving_to_a_tolerance_free_answer),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
 }
