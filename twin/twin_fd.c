@@ -59,6 +59,8 @@ void tw_fd_free(struct tw_fd *fd)
 	free(fd->ep);
 	free(fd->ep_old);
 	free(fd->mc_buf);
+	free(fd->mc_u0);
+	free(fd->mc_rows);
 	free(fd->xeig);
 	free(fd->yield);
 	free(fd->ext);
@@ -317,7 +319,7 @@ void tw_fd_reset(struct tw_fd *fd)
 	memset(fd->ext, 0, (size_t)fd->neq * sizeof(double));
 	memset(fd->yield, 0, (size_t)fd->nzone);
 	if (fd->mc_buf)
-		memset(fd->mc_buf, 0, ((size_t)fd->nzone * 26) * sizeof(double));
+		memset(fd->mc_buf, 0, ((size_t)fd->nzone * 32) * sizeof(double));
 	fd->mc_worst = 0;
 	fd->mc_unconverged = 0;
 	fd->mc_halvings = 0;
@@ -518,13 +520,63 @@ static int elastic_solve(struct tw_fd *fd, int max_iter)
 static int mc_alloc(struct tw_fd *fd)
 {
 	size_t n6 = (size_t)fd->nzone * 6;
+	const struct tw_block *B = &fd->blk[1];
+	int nn = (B->nx + 1) * (B->ny + 1) * (B->nz + 1), *rows, nr = 0, rc;
 
 	if (fd->mc_buf)
 		return 0;
-	fd->mc_buf = calloc(n6 * 4 + (size_t)fd->nzone * 2, sizeof(double));
-	if (!fd->mc_buf)
+	fd->mc_buf = calloc(n6 * 5 + (size_t)fd->nzone * 2, sizeof(double));
+	fd->mc_u0 = calloc((size_t)fd->neq * 2, sizeof(double));
+	fd->mc_rows = malloc((size_t)nn * 3 * sizeof(int));
+	if (!fd->mc_buf || !fd->mc_u0 || !fd->mc_rows)
 		return tc_err(-ENOMEM, "twin: out of memory");
-	return 0;
+	/* the gravel's equations: where the plastic strains load, and what their return reads */
+	rows = fd->mc_rows;
+	for (int k = 0; k < nn; k++)
+		for (int c = 0; c < 3; c++) {
+			int e = fd->eq[3 * (B->node0 + k) + c];
+
+			if (e >= 0)
+				rows[nr++] = e;
+		}
+	fd->mc_nrows = nr;
+	rc = tw_sp_subset(&fd->sp, rows, nr);
+	return rc < 0 ? rc : 0;
+}
+
+/* The displacements of the gravel for the plastic strains now in fd, from the last whole
+ * solve's (mc_u0, for the plastic strains ep0): u = u0 + K⁻¹ f(ε − ε0), solved only where a
+ * load on the gravel reaches in the factor (its rows and their ancestors, about half the
+ * factor: tw_sp_solve_subset); the beam's displacements stay the last whole solve's until the
+ * step's final one. If the mould's walls change contact, a whole solve. Returns the solves. */
+static int plastic_solve(struct tw_fd *fd, int max_iter)
+{
+	size_t n6 = (size_t)fd->nzone * 6;
+	const double *ep0 = fd->mc_buf + 4 * n6 + 2 * (size_t)fd->nzone;
+	double *df = fd->mc_u0 + fd->neq;
+	int rc;
+
+	plastic_load(fd, fd->ep, ep0, df);
+	rc = tw_sp_solve_subset(&fd->sp, df, fd->tmp);
+	if (rc < 0)
+		return rc;
+	for (int k = 0; k < fd->mc_nrows; k++) {
+		int e = fd->mc_rows[k];
+
+		fd->u[e] = fd->mc_u0[e] + fd->tmp[e];
+	}
+	tw_fd_rhs(fd); /* the load the ratio is taken against */
+	(void)max_iter;
+	if (fd->nsup) {
+		int ch = update_support(fd);
+
+		if (ch < 0)
+			return -EDOM;
+		/* the factor changed: the next solve a whole one, from which the next increments
+		 * go (the iteration goes on with these displacements meanwhile) */
+		fd->mc_whole = ch;
+	}
+	return 1;
 }
 
 /*
@@ -548,17 +600,24 @@ static int mc_iterate(struct tw_fd *fd, double tol, int max_iter, int *iters, do
 {
 	size_t n6 = (size_t)fd->nzone * 6;
 	double *ep_new = fd->mc_buf + 2 * n6, *r_prev = fd->mc_buf + 3 * n6;
+	double *ep0 = fd->mc_buf + 4 * n6 + 2 * (size_t)fd->nzone;
 	double best = HUGE_VAL, omega = 1.0;
-	int it = 0, have_prev = 0, rc, since = 0;
+	int it = 0, have_prev = 0, rc, since = 0, whole;
 
 	memcpy(fd->ep, fd->ep_old, n6 * sizeof(double));
 	*ratio = HUGE_VAL;
 	for (;;) {
 		double app, unb, dd = 0, dr = 0;
 
-		rc = elastic_solve(fd, max_iter);
+		whole = it == 0 || fd->mc_whole;
+		fd->mc_whole = 0;
+		rc = whole ? elastic_solve(fd, max_iter) : plastic_solve(fd, max_iter);
 		if (rc < 0)
 			return rc;
+		if (whole) {
+			memcpy(fd->mc_u0, fd->u, (size_t)fd->neq * sizeof(double));
+			memcpy(ep0, fd->ep, n6 * sizeof(double));
+		}
 		it += rc;
 		fd->nyield = plastic_update(fd, ep_new);
 		/* unbalanced force of the change in plastic strain, against the load */
@@ -567,9 +626,9 @@ static int mc_iterate(struct tw_fd *fd, double tol, int max_iter, int *iters, do
 		unb = mean_abs(fd->tmp, fd->neq);
 		*ratio = unb / fmax(app, 1e-300);
 		if (getenv("TCRIG_TWIN_DEBUG"))
-			fprintf(stderr, "twin: mc iteration %d: %d zones yield, ratio %.3g, ω %.2f\n",
-				it, fd->nyield, *ratio, omega);
-		if (unb <= tol * app) {
+			fprintf(stderr, "twin: mc iteration %d: %d zones yield, ratio %.3g, ω %.2f%s\n",
+				it, fd->nyield, *ratio, omega, whole ? ", whole solve" : "");
+		if (unb <= tol * app && !fd->mc_whole) {
 			memcpy(fd->ep, ep_new, n6 * sizeof(double));
 			*iters = it;
 			return 1;

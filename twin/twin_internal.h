@@ -84,6 +84,8 @@ struct tw_sparse {
 	cholmod_sparse *A; /* upper triangle, CSC */
 	cholmod_factor *L;
 	cholmod_dense *X, *B, *Y, *E;
+	cholmod_sparse *Bset, *Xset; /* tw_sp_solve_subset: the rows of its loads, of its answer */
+	cholmod_dense *Xs, *Ys, *Es;
 	int n;
 	int started;
 	int *iperm;
@@ -100,6 +102,12 @@ int tw_sp_factor(struct tw_sparse *s);
 /* L Lᵀ := A + k e_j e_jᵀ (k may be negative), without refactoring (simplicial factors). */
 int tw_sp_rank1(struct tw_sparse *s, int j, double k);
 int tw_sp_solve(struct tw_sparse *s, const double *b, double *x);
+/* The rows that tw_sp_solve_subset's loads are on (a copy is kept). */
+int tw_sp_subset(struct tw_sparse *s, const int *rows, int nrows);
+/* x := A⁻¹ b on the rows that loads on the subset's rows reach in the factor's elimination
+ * tree (CHOLMOD's sparse solve: those rows and their ancestors; b zero elsewhere); x's other
+ * rows are left as they were. A supernodal factor, or no subset: the whole solve. */
+int tw_sp_solve_subset(struct tw_sparse *s, const double *b, double *x);
 void tw_sp_matvec(const struct tw_sparse *s, const double *x, double *y);
 void tw_sp_free(struct tw_sparse *s);
 
@@ -242,6 +250,9 @@ struct tw_fd {
 	int mc_halvings;	/* mc: (sub)steps halved since the reset, for not converging */
 	int mc_substeps;	/* mc: sub-steps committed short of a whole step */
 	double *mc_buf;		/* mc's work (twin_fd.c: mc_alloc) */
+	double *mc_u0;		/* mc: the last whole solve's displacements, and a load (2 neq) */
+	int *mc_rows, mc_nrows;	/* mc: the gravel's equations */
+	int mc_whole;		/* mc: the mould's walls changed contact: a whole solve next */
 };
 
 struct tw_fd_params {

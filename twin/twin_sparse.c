@@ -162,6 +162,45 @@ int tw_sp_solve(struct tw_sparse *s, const double *b, double *x)
 	return 0;
 }
 
+int tw_sp_subset(struct tw_sparse *s, const int *rows, int nrows)
+{
+	if (s->Bset)
+		cholmod_free_sparse(&s->Bset, &s->cm);
+	s->Bset = cholmod_allocate_sparse((size_t)s->n, 1, (size_t)nrows, 1, 1, 0, CHOLMOD_PATTERN,
+					  &s->cm);
+	if (!s->Bset)
+		return tc_err(-ENOMEM, "twin: out of memory");
+	memcpy(s->Bset->i, rows, (size_t)nrows * sizeof(int));
+	((int *)s->Bset->p)[0] = 0;
+	((int *)s->Bset->p)[1] = nrows;
+	return 0;
+}
+
+int tw_sp_solve_subset(struct tw_sparse *s, const double *b, double *x)
+{
+	const int *xi;
+	const double *xs;
+	int nx;
+
+	if (!s->Bset || s->L->is_super)
+		return tw_sp_solve(s, b, x);
+	if (!s->B) {
+		s->B = cholmod_zeros((size_t)s->n, 1, CHOLMOD_REAL, &s->cm);
+		if (!s->B)
+			return tc_err(-ENOMEM, "twin: out of memory");
+	}
+	memcpy(s->B->x, b, (size_t)s->n * sizeof(double));
+	if (!cholmod_solve2(CHOLMOD_A, s->L, s->B, s->Bset, &s->Xs, &s->Xset, &s->Ys, &s->Es,
+			    &s->cm))
+		return tc_err(-EDOM, "twin: solve failed");
+	xi = s->Xset->i;
+	nx = ((const int *)s->Xset->p)[1];
+	xs = s->Xs->x;
+	for (int k = 0; k < nx; k++)
+		x[xi[k]] = xs[xi[k]];
+	return 0;
+}
+
 int tw_sp_rank1(struct tw_sparse *s, int j, double k)
 {
 	cholmod_sparse *C = cholmod_allocate_sparse((size_t)s->n, 1, 1, 1, 1, 0, CHOLMOD_REAL,
@@ -225,6 +264,11 @@ void tw_sp_free(struct tw_sparse *s)
 	cholmod_free_dense(&s->B, &s->cm);
 	cholmod_free_dense(&s->Y, &s->cm);
 	cholmod_free_dense(&s->E, &s->cm);
+	cholmod_free_dense(&s->Xs, &s->cm);
+	cholmod_free_dense(&s->Ys, &s->cm);
+	cholmod_free_dense(&s->Es, &s->cm);
+	cholmod_free_sparse(&s->Bset, &s->cm);
+	cholmod_free_sparse(&s->Xset, &s->cm);
 	cholmod_finish(&s->cm);
 	free(s->iperm);
 	s->iperm = NULL;
