@@ -239,8 +239,9 @@ static double max_change_C(struct tw_specimen *sp);
  * of the ramp) the steps start again from max_dT_C and step_s. The time between steps while the
  * field moves at all grows and shrinks with the change, from step_s up to STEP_MAX_X times it.
  * The Mohr–Coulomb gravel keeps the configured steps: its plastic strain is integrated along
- * the path, and its initial-strain iteration stops at a ratio whose residual error (0.1–0.3 %
- * of α, up to 12 % of its small R) coarser steps would carry further (README: speed). So does every specimen while an
+ * the path, and coarser steps do not converge (its iteration halves them: on the −20 °C
+ * program the adaptive steps made 61 steps but 113 halvings and 5804 solves, against 2080 on
+ * the configured ones; README: speed). So does every specimen while an
  * effect's inelastic strain runs on in time (stress_update), which the carried values cannot
  * see.
  */
