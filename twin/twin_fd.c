@@ -593,8 +593,8 @@ static int plastic_solve(struct tw_fd *fd, int max_iter)
  * there and the halves then converged in 3–8). Returns 1 converged, 0 not, or a negative
  * error; *iters, the solves made; *ratio, the last ratio.
  */
-#define MC_START 8  /* the iterations before the stall watch starts */
-#define MC_STALL 32 /* iterations without progress that make a stall */
+#define MC_START 4  /* the iterations before the stall watch starts */
+#define MC_STALL 16 /* iterations without progress that make a stall */
 
 static int mc_iterate(struct tw_fd *fd, double tol, int max_iter, int *iters, double *ratio)
 {

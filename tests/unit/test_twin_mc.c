@@ -213,9 +213,9 @@ static void cooled_composite_yields_along_the_interface_in_equilibrium(void **st
  * ratio of ~5e-4: the yield set changes by a few zones each iteration), each step is halved
  * until it does, with 60 iterations or 1000 and a tolerance of 1e-5 or 1e-7 alike: none is
  * left unconverged, and the answer stops depending on the tolerance and the cap but for the
- * path the sub-steps take. The plastic strain follows that path (the 0.5 °C path reads 0.2–0.3 %
- * from these; halving all its steps again moves it by as much), hence the bound: 0.5 % between
- * the two and from the 0.5 °C path. Without the halving these steps stopped unconverged at the
+ * path the sub-steps take. The plastic strain follows that path (the 0.5 °C path reads 0.2–0.4 %
+ * from these; halving all its steps moves it by 0.16–0.29 %), hence the bound: 0.5 % between
+ * the two (they are 0.06–0.11 % apart) and from the 0.5 °C path. Without the halving these steps stopped unconverged at the
  * cap, 1 % from the 0.5 °C path.
  */
 static void coarse_steps_converge_by_halving_to_a_tolerance_free_answer(void **state)
