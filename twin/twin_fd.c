@@ -515,8 +515,10 @@ static int elastic_solve(struct tw_fd *fd, int max_iter)
 }
 
 /* mc's work arrays, made at its first solve: the committed loads (the last step's isotropic
- * and inelastic eigenstrains), the step's target loads, the return's plastic strains and the
- * last residual of the relaxation. */
+ * and inelastic eigenstrains), the step's target loads, the return's plastic strains, the
+ * last residual of the relaxation, the plastic strains of the last whole solve (mc_buf); that
+ * solve's displacements and a load (mc_u0); the gravel's equations (mc_rows, the sparse
+ * solve's subset). */
 static int mc_alloc(struct tw_fd *fd)
 {
 	size_t n6 = (size_t)fd->nzone * 6;
@@ -548,8 +550,9 @@ static int mc_alloc(struct tw_fd *fd)
  * solve's (mc_u0, for the plastic strains ep0): u = u0 + K⁻¹ f(ε − ε0), solved only where a
  * load on the gravel reaches in the factor (its rows and their ancestors, about half the
  * factor: tw_sp_solve_subset); the beam's displacements stay the last whole solve's until the
- * step's final one. If the mould's walls change contact, a whole solve. Returns the solves. */
-static int plastic_solve(struct tw_fd *fd, int max_iter)
+ * step's final one. If the mould's walls change contact (a change of the factor), the next
+ * solve is a whole one (mc_whole). Returns the solves made (1). */
+static int plastic_solve(struct tw_fd *fd)
 {
 	size_t n6 = (size_t)fd->nzone * 6;
 	const double *ep0 = fd->mc_buf + 4 * n6 + 2 * (size_t)fd->nzone;
@@ -566,7 +569,6 @@ static int plastic_solve(struct tw_fd *fd, int max_iter)
 		fd->u[e] = fd->mc_u0[e] + fd->tmp[e];
 	}
 	tw_fd_rhs(fd); /* the load the ratio is taken against */
-	(void)max_iter;
 	if (fd->nsup) {
 		int ch = update_support(fd);
 
@@ -587,8 +589,8 @@ static int plastic_solve(struct tw_fd *fd, int max_iter)
  * strains: ω ← ω (1 − (r − r')·r / |r − r'|²), r = G(ε) − ε), which takes the slow
  * contraction where the gravel yields under the beam. Stops when the unbalanced force of
  * G(ε) − ε is at most tol of the load (then ε = G(ε), the return's own state), at max_iter, or
- * earlier when it has stalled: MC_STALL iterations without the ratio falling below 0.95 of the
- * best so far (a yield set cycling, or wandering at a ratio just above the tolerance while
+ * earlier when it has stalled: MC_STALL iterations (after the first MC_START) without the
+ * ratio falling below 0.95 of the best so far (a yield set cycling, or wandering at a ratio just above the tolerance while
  * hundreds of zones unload: seen at the end of the ramp, where 100 iterations did not get
  * there and the halves then converged in 3–8). Returns 1 converged, 0 not, or a negative
  * error; *iters, the solves made; *ratio, the last ratio.
@@ -611,7 +613,7 @@ static int mc_iterate(struct tw_fd *fd, double tol, int max_iter, int *iters, do
 
 		whole = it == 0 || fd->mc_whole;
 		fd->mc_whole = 0;
-		rc = whole ? elastic_solve(fd, max_iter) : plastic_solve(fd, max_iter);
+		rc = whole ? elastic_solve(fd, max_iter) : plastic_solve(fd);
 		if (rc < 0)
 			return rc;
 		if (whole) {
