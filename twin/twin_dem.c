@@ -12,12 +12,21 @@
  * block's pairs (a vectorised loop, each pair on its own, into a per-pair record), then its
  * particles, each of which sums its pairs' records in a fixed order (that of a loop over the
  * rows), so that the figures do not depend on the number of threads and no force is written
- * twice. Two threads take half the particles each and meet twice a step (a spinning barrier);
- * the second moves the particles that the first one's pairs reach last, when those are in.
+ * twice. Two threads part the particles where their work is even (a cost model), the second
+ * a worker that lives as long as the model; the first moves the band of the second's
+ * particles that its own pairs reach, once both threads' pairs of those are in, so that
+ * neither waits for the other at the end of a step but for the imbalance. They hand work over
+ * through counters they spin on a while before sleeping (a futex); the list's rows are
+ * collected by both threads too.
  */
 #include "twin_internal.h"
 
 #include <sched.h>
+#ifdef __linux__
+#include <linux/futex.h>
+#include <sys/syscall.h>
+#include <unistd.h>
+#endif
 #if defined(__x86_64__) && defined(__GNUC__)
 #include <immintrin.h>
 #endif
@@ -42,8 +51,11 @@ void tw_dem_contact_k(const struct tw_dem *d, double r1, double r2, double *kn, 
 
 #define TW_BLK 256 /* particles whose diagnostics are summed together (fixed: thread-proof) */
 
+struct pool;
+struct rows;
 static void pool_stop(struct tw_dem *d);
-static int particle_split(const struct tw_dem *d);
+static void pool_run_rows(struct pool *p, struct rows *rw);
+static void pool_wait_done(struct pool *p);
 
 void tw_dem_free(struct tw_dem *d)
 {
@@ -137,6 +149,61 @@ void tw_dem_masses(struct tw_dem *d, double density, int scale_inertia)
 	d->dt = 0.25 * 2.0 / sqrt(8.0 * kmax);
 }
 
+/*
+ * Where the two threads part a step: the caller takes the rows and particles [0, split), the
+ * worker the rest, but for the band [split, band_end) of the worker's particles that the
+ * caller's rows reach, which the caller moves once both parts' pairs are in. The split evens
+ * the two parts' work by a cost model (relative costs measured with perf on the bench's
+ * packing: a pair's contact, a particle's sum and update, the wall contacts of one that held
+ * some at the list's build); it moves no figure, only which thread computes it.
+ */
+#define TW_COST_PAIR 1.0
+#define TW_COST_PARTICLE 2.9
+#define TW_COST_WALL 4.1
+
+static void choose_split(struct tw_dem *d)
+{
+	const int n = d->n, nb = (n + TW_BLK - 1) / TW_BLK;
+	double *P = malloc(2 * ((size_t)nb + 1) * sizeof(double)), *Q = P ? P + nb + 1 : NULL;
+	double best = INFINITY;
+	int reach = 0;
+
+	d->split = d->band_end = n;
+	if (!P || nb < 2) {
+		free(P);
+		return;
+	}
+	P[0] = Q[0] = 0;
+	for (int b = 0; b < nb; b++) {
+		const int i0 = b * TW_BLK, i1 = i0 + TW_BLK < n ? i0 + TW_BLK : n;
+		double q = 0;
+
+		for (int i = i0; i < i1; i++)
+			q += TW_COST_PARTICLE + TW_COST_WALL * (d->wall_hist[i] != 0);
+		P[b + 1] = P[b] + TW_COST_PAIR * (d->nb_start[i1] - d->nb_start[i0]);
+		Q[b + 1] = Q[b] + q;
+	}
+	for (int sb = 1; sb < nb; sb++) {
+		double first, second;
+		int eb;
+
+		/* the rows of block sb - 1 (each row's j increase: its last is its farthest) */
+		for (int i = (sb - 1) * TW_BLK; i < sb * TW_BLK; i++)
+			if (d->nb_start[i + 1] > d->nb_start[i] &&
+			    d->nb_j[d->nb_start[i + 1] - 1] + 1 > reach)
+				reach = d->nb_j[d->nb_start[i + 1] - 1] + 1;
+		eb = reach > sb * TW_BLK ? (reach + TW_BLK - 1) / TW_BLK : sb;
+		first = P[sb] + Q[eb];
+		second = P[nb] - P[sb] + Q[nb] - Q[eb];
+		if ((first > second ? first : second) < best) {
+			best = first > second ? first : second;
+			d->split = sb * TW_BLK;
+			d->band_end = eb * TW_BLK < n ? eb * TW_BLK : n;
+		}
+	}
+	free(P);
+}
+
 /* The list's row of each pair (nb_i), its transpose (in_start, in_k: the pairs in which each
  * particle is j, by i) and room for each pair's contact (nb_out, a cache line each). */
 static int index_pairs(struct tw_dem *d)
@@ -163,16 +230,7 @@ static int index_pairs(struct tw_dem *d)
 	for (int k = 0; k < m; k++) /* by k: each particle's pairs come in the order of i */
 		ik[cur[d->nb_j[k]]++] = k;
 	free(cur);
-	/* the particles of the pool's part that the first part's rows reach */
-	{
-		int s = particle_split(d), e = s;
-		for (int k = 0; k < d->nb_start[s]; k++)
-			if (d->nb_j[k] >= e)
-				e = d->nb_j[k] + 1;
-		d->band_end = (e + TW_BLK - 1) / TW_BLK * TW_BLK;
-		if (d->band_end > n)
-			d->band_end = n;
-	}
+	choose_split(d);
 	free(d->nb_i), free(d->in_k), free(d->in_start), free(d->nb_out);
 	d->nb_i = pi, d->in_k = ik, d->in_start = is, d->nb_out = out;
 	return 0;
@@ -180,87 +238,59 @@ static int index_pairs(struct tw_dem *d)
 
 /* ---- neighbour list ------------------------------------------------------------------------ */
 
-int tw_dem_neighbours(struct tw_dem *d)
-{
-	int n = d->n, nc[3], ncell, *head = NULL, *next = NULL, *cnt = NULL;
-	double lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY};
-	double cs, rmax = 0;
-	int *old_start = d->nb_start, *old_j = d->nb_j, old_n = d->nb_n;
-	double *old_ft = d->nb_ft;
-	int *ns = NULL, *nj = NULL, cap, m = 0;
-	double *nft = NULL;
+/* The cell grid the list is made from: cells of 2 rmax + skin, each a list in increasing
+ * index (head, next). */
+struct cells {
+	int nc[3];
+	double lo[3], cs;
+	int *head, *next;
+};
 
-	for (int i = 0; i < n; i++) {
-		for (int c = 0; c < 3; c++) {
-			if (d->x[3 * i + c] < lo[c])
-				lo[c] = d->x[3 * i + c];
-			if (d->x[3 * i + c] > hi[c])
-				hi[c] = d->x[3 * i + c];
-		}
-		if (d->r[i] > rmax)
-			rmax = d->r[i];
+/* A range of the list's rows being made (one thread's): its pairs in nj (by row, then j), the
+ * offset of each row's first pair in ns (relative to nj). */
+struct rows {
+	const struct cells *c;
+	int i0, i1;
+	int *ns, *nj, m, cap;
+	int rc;
+};
+
+static void cell_of(const struct cells *c, const double *xi, int *ci)
+{
+	for (int k = 0; k < 3; k++) {
+		ci[k] = (int)((xi[k] - c->lo[k]) / c->cs);
+		if (ci[k] >= c->nc[k])
+			ci[k] = c->nc[k] - 1;
 	}
-	d->rmax = rmax;
-	if (d->skin <= 0)
-		d->skin = 0.1 * rmax;
-	cs = 2 * rmax + d->skin;
-	for (int c = 0; c < 3; c++) {
-		nc[c] = (int)((hi[c] - lo[c]) / cs) + 1;
-		if (nc[c] > 1000)
-			nc[c] = 1000;
-	}
-	ncell = nc[0] * nc[1] * nc[2];
-	head = malloc((size_t)ncell * sizeof(int));
-	next = malloc((size_t)n * sizeof(int));
-	cnt = calloc((size_t)n + 1, sizeof(int));
-	ns = calloc((size_t)n + 1, sizeof(int));
-	cap = d->nb_cap > 0 ? d->nb_cap : 8 * n + 16;
-	nj = malloc((size_t)cap * sizeof(int));
-	if (!head || !next || !cnt || !ns || !nj) {
-		free(head), free(next), free(cnt), free(ns), free(nj);
-		return tc_err(-ENOMEM, "twin: out of memory for the neighbour list");
-	}
-	for (int i = 0; i < ncell; i++)
-		head[i] = -1;
-	/* cells in reverse so that each cell's list is in increasing index */
-	for (int i = n - 1; i >= 0; i--) {
-		int ci[3], k;
-		for (int c = 0; c < 3; c++) {
-			ci[c] = (int)((d->x[3 * i + c] - lo[c]) / cs);
-			if (ci[c] >= nc[c])
-				ci[c] = nc[c] - 1;
-		}
-		k = ci[0] + nc[0] * (ci[1] + nc[1] * ci[2]);
-		next[i] = head[k];
-		head[k] = i;
-	}
-	for (int i = 0; i < n; i++) {
-		int ci[3];
+}
+
+/* The rows [i0, i1): for each i, the j > i closer than r_i + r_j + skin, in increasing j. */
+static void collect_rows(const struct tw_dem *d, struct rows *rw)
+{
+	const struct cells *c = rw->c;
+	int m = 0, cap = rw->cap, *nj = rw->nj;
+
+	for (int i = rw->i0; i < rw->i1; i++) {
+		int ci[3], start = m;
 		const double *xi = d->x + 3 * i;
 
-		ns[i] = m;
-		for (int c = 0; c < 3; c++) {
-			ci[c] = (int)((xi[c] - lo[c]) / cs);
-			if (ci[c] >= nc[c])
-				ci[c] = nc[c] - 1;
-		}
+		rw->ns[i] = m;
+		cell_of(c, xi, ci);
 		/* collect j > i from the 27 cells, then sort (small insertion sort) */
-		int start = m;
 		for (int dz = -1; dz <= 1; dz++)
 			for (int dy = -1; dy <= 1; dy++)
 				for (int dx = -1; dx <= 1; dx++) {
 					int a = ci[0] + dx, b = ci[1] + dy, e = ci[2] + dz;
-					if (a < 0 || b < 0 || e < 0 || a >= nc[0] || b >= nc[1] ||
-					    e >= nc[2])
+					if (a < 0 || b < 0 || e < 0 || a >= c->nc[0] ||
+					    b >= c->nc[1] || e >= c->nc[2])
 						continue;
-					for (int j = head[a + nc[0] * (b + nc[1] * e)]; j >= 0;
-					     j = next[j]) {
-						double r2, cut;
+					for (int j = c->head[a + c->nc[0] * (b + c->nc[1] * e)];
+					     j >= 0; j = c->next[j]) {
+						double r2 = 0, cut;
 						if (j <= i)
 							continue;
-						r2 = 0;
-						for (int c = 0; c < 3; c++) {
-							double q = d->x[3 * j + c] - xi[c];
+						for (int k = 0; k < 3; k++) {
+							double q = d->x[3 * j + k] - xi[k];
 							r2 += q * q;
 						}
 						cut = d->r[i] + d->r[j] + d->skin;
@@ -270,12 +300,9 @@ int tw_dem_neighbours(struct tw_dem *d)
 							int *t = realloc(nj, (size_t)cap * 2 *
 										 sizeof(int));
 							if (!t) {
-								free(head), free(next), free(cnt),
-								    free(ns), free(nj);
-								return tc_err(-ENOMEM,
-									      "twin: out of memory "
-									      "for the neighbour "
-									      "list");
+								rw->nj = nj, rw->m = m;
+								rw->rc = -ENOMEM;
+								return;
 							}
 							nj = t;
 							cap *= 2;
@@ -292,10 +319,115 @@ int tw_dem_neighbours(struct tw_dem *d)
 			nj[b + 1] = v;
 		}
 	}
+	rw->nj = nj, rw->m = m, rw->cap = cap, rw->rc = 0;
+}
+
+static void rows_job(struct tw_dem *d, struct rows *rw)
+{
+	collect_rows(d, rw);
+}
+
+/* All the rows into ns, *nj (by both threads when there are two); returns the number of pairs
+ * or a negative errno. */
+static int collect_all_rows(struct tw_dem *d, const struct cells *c, int *ns, int **nj_out)
+{
+	int n = d->n, cap = d->nb_cap > 0 ? d->nb_cap : 8 * n + 16;
+	int h = d->pool ? n / 2 : n, m;
+	struct rows r0 = {c, 0, h, ns, NULL, 0, cap / 2 + 16, 0};
+	struct rows r1 = {c, h, n, ns, NULL, 0, cap / 2 + 16, 0};
+	struct pool *p = d->pool;
+
+	r0.nj = malloc((size_t)r0.cap * sizeof(int));
+	r1.nj = malloc((size_t)r1.cap * sizeof(int));
+	if (!r0.nj || !r1.nj) {
+		free(r0.nj), free(r1.nj);
+		return -ENOMEM;
+	}
+	if (p && h < n) {
+		pool_run_rows(p, &r1);
+		collect_rows(d, &r0);
+		pool_wait_done(p);
+	} else {
+		collect_rows(d, &r0);
+	}
+	if (r0.rc < 0 || r1.rc < 0) {
+		free(r0.nj), free(r1.nj);
+		return -ENOMEM;
+	}
+	m = r0.m + r1.m;
+	if (m > r0.cap) {
+		int *t = realloc(r0.nj, (size_t)m * sizeof(int) + 8);
+		if (!t) {
+			free(r0.nj), free(r1.nj);
+			return -ENOMEM;
+		}
+		r0.nj = t;
+	}
+	memcpy(r0.nj + r0.m, r1.nj, (size_t)r1.m * sizeof(int));
+	for (int i = h; i < n; i++)
+		ns[i] += r0.m;
 	ns[n] = m;
-	nft = calloc((size_t)m * 3 + 3, sizeof(double));
-	if (!nft) {
-		free(head), free(next), free(cnt), free(ns), free(nj);
+	free(r1.nj);
+	d->nb_cap = m > cap ? m + m / 4 : cap;
+	*nj_out = r0.nj;
+	return m;
+}
+
+int tw_dem_neighbours(struct tw_dem *d)
+{
+	int n = d->n, ncell;
+	double hi[3] = {-INFINITY, -INFINITY, -INFINITY}, rmax = 0;
+	int *old_start = d->nb_start, *old_j = d->nb_j, old_n = d->nb_n;
+	double *old_ft = d->nb_ft;
+	int *ns = NULL, *nj = NULL, m;
+	double *nft = NULL;
+	struct cells c = {.lo = {INFINITY, INFINITY, INFINITY}};
+
+	for (int i = 0; i < n; i++) {
+		for (int k = 0; k < 3; k++) {
+			if (d->x[3 * i + k] < c.lo[k])
+				c.lo[k] = d->x[3 * i + k];
+			if (d->x[3 * i + k] > hi[k])
+				hi[k] = d->x[3 * i + k];
+		}
+		if (d->r[i] > rmax)
+			rmax = d->r[i];
+	}
+	d->rmax = rmax;
+	if (d->skin <= 0)
+		d->skin = 0.1 * rmax;
+	c.cs = 2 * rmax + d->skin;
+	for (int k = 0; k < 3; k++) {
+		c.nc[k] = (int)((hi[k] - c.lo[k]) / c.cs) + 1;
+		if (c.nc[k] > 1000)
+			c.nc[k] = 1000;
+	}
+	ncell = c.nc[0] * c.nc[1] * c.nc[2];
+	c.head = malloc((size_t)ncell * sizeof(int));
+	c.next = malloc((size_t)n * sizeof(int));
+	ns = calloc((size_t)n + 1, sizeof(int));
+	if (!c.head || !c.next || !ns) {
+		free(c.head), free(c.next), free(ns);
+		return tc_err(-ENOMEM, "twin: out of memory for the neighbour list");
+	}
+	for (int i = 0; i < ncell; i++)
+		c.head[i] = -1;
+	/* cells in reverse so that each cell's list is in increasing index */
+	for (int i = n - 1; i >= 0; i--) {
+		int ci[3], k;
+
+		cell_of(&c, d->x + 3 * i, ci);
+		k = ci[0] + c.nc[0] * (ci[1] + c.nc[1] * ci[2]);
+		c.next[i] = c.head[k];
+		c.head[k] = i;
+	}
+	m = collect_all_rows(d, &c, ns, &nj);
+	free(c.head);
+	free(c.next);
+	if (m >= 0)
+		nft = calloc((size_t)m * 3 + 3, sizeof(double));
+	if (m < 0 || !nft) {
+		free(ns), free(m >= 0 ? nj : NULL);
 		return tc_err(-ENOMEM, "twin: out of memory for the neighbour list");
 	}
 	/* carry the tangential history of pairs that stay listed */
@@ -322,7 +454,7 @@ int tw_dem_neighbours(struct tw_dem *d)
 	free(d->nb_kn);
 	d->nb_kn = malloc((size_t)m * sizeof(double) + 8);
 	if (!d->nb_kn) {
-		free(head), free(next), free(cnt), free(ns), free(nj), free(nft);
+		free(ns), free(nj), free(nft);
 		d->nb_start = NULL, d->nb_j = NULL, d->nb_ft = NULL;
 		return tc_err(-ENOMEM, "twin: out of memory for the neighbour list");
 	}
@@ -346,13 +478,9 @@ int tw_dem_neighbours(struct tw_dem *d)
 	d->nb_j = nj;
 	d->nb_ft = nft;
 	d->nb_n = m;
-	d->nb_cap = cap;
 	memcpy(d->xlist, d->x, (size_t)n * 3 * sizeof(double));
 	d->moved = 0;
 	d->rebuilds++;
-	free(head);
-	free(next);
-	free(cnt);
 	return index_pairs(d);
 }
 
@@ -545,12 +673,21 @@ static __attribute__((target("avx2"))) void pairs_avx2(struct tw_dem *d, int k0,
 		ftm = _mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(ft0, ft0), _mm256_mul_pd(ft1, ft1)),
 				    _mm256_mul_pd(ft2, ft2));
 		lim = _mm256_mul_pd(mu, fn);
-		slip = _mm256_div_pd(lim, _mm256_sqrt_pd(ftm));
-		sl = _mm256_cmp_pd(ftm, _mm256_mul_pd(lim, lim), _CMP_GT_OQ);
-		sc = _mm256_blendv_pd(one, slip, sl);
-		ft0 = _mm256_and_pd(on, _mm256_mul_pd(ft0, sc));
-		ft1 = _mm256_and_pd(on, _mm256_mul_pd(ft1, sc));
-		ft2 = _mm256_and_pd(on, _mm256_mul_pd(ft2, sc));
+		/* the lanes in contact that slip; where none does (most groups of four, in a
+		 * packing at rest) the scale is 1 in every lane that counts and is skipped, a
+		 * square root and a division saved: the same bits (ft · 1 is ft, and a lane out
+		 * of contact is zeroed whatever its scale) */
+		sl = _mm256_and_pd(on, _mm256_cmp_pd(ftm, _mm256_mul_pd(lim, lim), _CMP_GT_OQ));
+		if (_mm256_movemask_pd(sl)) {
+			slip = _mm256_div_pd(lim, _mm256_sqrt_pd(ftm));
+			sc = _mm256_blendv_pd(one, slip, sl);
+			ft0 = _mm256_mul_pd(ft0, sc);
+			ft1 = _mm256_mul_pd(ft1, sc);
+			ft2 = _mm256_mul_pd(ft2, sc);
+		}
+		ft0 = _mm256_and_pd(on, ft0);
+		ft1 = _mm256_and_pd(on, ft1);
+		ft2 = _mm256_and_pd(on, ft2);
 		fo = _mm256_and_pd(on, fn);
 		_mm256_storeu_pd(fta + k, ft0);
 		_mm256_storeu_pd(ftb + k, ft1);
@@ -770,132 +907,166 @@ static void particles(struct tw_dem *d, int i0, int i1, struct tw_wall_log *wl)
 /* ---- two threads ------------------------------------------------------------------------------
  */
 
-/* A barrier of two that spins a while before it sleeps: a step of a few thousand particles
- * takes a millisecond or less, and waking a sleeping thread a good share of that. */
-struct spin_barrier {
-	atomic_uint gen;
-	atomic_int count, sleepers;
-	pthread_mutex_t mu;
-	pthread_cond_t cv;
+/*
+ * The second thread is a worker that lives as long as the model: started at its first step of
+ * more than 2000 particles, stopped by tw_dem_free. The two hand work over through counters,
+ * each on a cache line of its own: `go` (the caller has posted a job), `band` (the worker's
+ * rows that reach the caller's band are in), `done` (the worker's part is finished). A waiter
+ * spins a while (when the parts are balanced they end within microseconds of each other) and
+ * then sleeps on the counter (a futex), which a poster wakes only when someone sleeps on it:
+ * a step costs no system call when both threads keep their cores.
+ */
+struct handoff {
+	_Alignas(64) atomic_uint seq;
+	atomic_int sleeping;
 };
 
-#define TW_SPINS 500
+#define TW_SPINS 4000 /* pauses before a waiter sleeps: ~20-200 µs by the CPU */
 
-static void bar_wait(struct spin_barrier *b)
+static inline void cpu_relax(void)
 {
-	unsigned g = atomic_load(&b->gen);
-
-	if (atomic_fetch_add(&b->count, 1) == 1) {
-		atomic_store(&b->count, 0);
-		atomic_fetch_add(&b->gen, 1);
-		if (atomic_load(&b->sleepers)) {
-			pthread_mutex_lock(&b->mu);
-			pthread_cond_broadcast(&b->cv);
-			pthread_mutex_unlock(&b->mu);
-		}
-		return;
-	}
-	for (int s = 0; s < TW_SPINS; s++) {
-		if (atomic_load_explicit(&b->gen, memory_order_acquire) != g)
-			return;
 #if defined(__x86_64__) || defined(__i386__)
-		__builtin_ia32_pause();
+	__builtin_ia32_pause();
 #endif
-	}
-	atomic_fetch_add(&b->sleepers, 1);
-	pthread_mutex_lock(&b->mu);
-	while (atomic_load(&b->gen) == g)
-		pthread_cond_wait(&b->cv, &b->mu);
-	pthread_mutex_unlock(&b->mu);
-	atomic_fetch_sub(&b->sleepers, 1);
 }
 
+static void handoff_post(struct handoff *h)
+{
+	atomic_fetch_add(&h->seq, 1);
+	if (atomic_load(&h->sleeping)) {
+#ifdef __linux__
+		syscall(SYS_futex, (void *)&h->seq, FUTEX_WAKE_PRIVATE, 1, NULL, NULL, 0);
+#endif
+	}
+}
+
+/* Waits until the counter has moved from `seen`; returns its new value. */
+static unsigned handoff_wait(struct handoff *h, unsigned seen)
+{
+	unsigned s;
+
+	for (int k = 0; k < TW_SPINS; k++) {
+		s = atomic_load_explicit(&h->seq, memory_order_acquire);
+		if (s != seen)
+			return s;
+		cpu_relax();
+	}
+	atomic_store(&h->sleeping, 1);
+	while ((s = atomic_load(&h->seq)) == seen) {
+#ifdef __linux__
+		syscall(SYS_futex, (void *)&h->seq, FUTEX_WAIT_PRIVATE, seen, NULL, NULL, 0);
+#else
+		sched_yield();
+#endif
+	}
+	atomic_store(&h->sleeping, 0);
+	return s;
+}
+
+enum pool_job { JOB_STEP = 1, JOB_ROWS, JOB_QUIT };
+
 struct pool {
+	struct handoff go, band, done;
+	unsigned go_seen, band_seen, done_seen; /* the caller's */
 	pthread_t th;
-	struct spin_barrier bar;
-	atomic_long pairs_done; /* the step whose pairs of the first part are all in */
 	struct tw_dem *d;
-	int quit, running;
+	enum pool_job job;
+	struct rows *rows; /* JOB_ROWS: the worker's part of the neighbour list */
+	int running;
 };
+
+static void wall_log_at(struct tw_dem *d, struct tw_wall_log *wl, int i0)
+{
+	wl->k = d->wall_k + 6 * (size_t)i0;
+	wl->fn = d->wall_fn + 6 * (size_t)i0;
+	wl->n = 0;
+}
 
 /* Rows and particles [i0, i1) block by block: a block's pairs, then its particles, while the
  * pairs' contacts are still in the cache. A particle's contacts are all in once the rows up to
  * its own are (its pairs are (i, j) with i <= j), and no later row reads it: it can move at
- * once. Particles below `hold` are left for the caller to move later. */
-static void sweep(struct tw_dem *d, int i0, int i1, int hold, struct tw_wall_log *wl)
+ * once. Particles below `hold` are left to be moved later; `band`, when given, is posted once
+ * the rows up to `hold` are in. */
+static void sweep(struct tw_dem *d, int i0, int i1, int hold, struct tw_wall_log *wl,
+		  struct handoff *band)
 {
+	if (band && hold <= i0)
+		handoff_post(band);
 	for (int b0 = i0; b0 < i1; b0 += TW_BLK) {
 		const int b1 = b0 + TW_BLK < i1 ? b0 + TW_BLK : i1;
 
 		d->pairs(d, d->nb_start[b0], d->nb_start[b1]);
 		if (b0 >= hold)
 			particles(d, b0, b1, wl);
+		if (band && b0 < hold && b1 >= hold)
+			handoff_post(band);
 	}
 }
 
-/* The two parts of a step: the particles (and their rows) [0, s) on the calling thread, the
- * rest on the pool's, s a multiple of TW_BLK. The first part's rows also reach particles of
- * the second, up to d->band_end: the second part moves those last, once the first part's
- * pairs are in. */
-static int particle_split(const struct tw_dem *d)
+/* The worker's part of a step: the rows and particles [split, n), but for the band
+ * [split, band_end), which the first part's rows also reach: the caller moves those once
+ * both parts' pairs are in. Its wall log is kept on its own stack (the logs' counts are
+ * written at every wall contact, and the two threads' would share a cache line in d). */
+static void step_second(struct tw_dem *d, struct pool *p)
 {
-	return (d->n / 2 + TW_BLK / 2) / TW_BLK * TW_BLK;
+	struct tw_wall_log wl;
+
+	wall_log_at(d, &wl, d->band_end);
+	sweep(d, d->split, d->n, d->band_end, &wl, &p->band);
+	d->wlog[2] = wl;
 }
 
-static void wall_log_at(struct tw_dem *d, int t, int i0)
-{
-	d->wlog[t].k = d->wall_k + 6 * (size_t)i0;
-	d->wlog[t].fn = d->wall_fn + 6 * (size_t)i0;
-	d->wlog[t].n = 0;
-}
+static void rows_job(struct tw_dem *d, struct rows *rw);
 
 static void *pool_main(void *arg)
 {
 	struct pool *p = arg;
+	unsigned seen = 0;
 
 	for (;;) {
-		struct tw_dem *d;
-		int s;
-
-		bar_wait(&p->bar); /* a step begins */
-		if (p->quit)
+		seen = handoff_wait(&p->go, seen);
+		if (p->job == JOB_QUIT)
 			break;
-		d = p->d;
-		s = particle_split(d);
-		sweep(d, s, d->n, d->band_end, &d->wlog[2]);
-		for (int spin = 0;
-		     atomic_load_explicit(&p->pairs_done, memory_order_acquire) != d->steps; spin++)
-			if (spin > TW_SPINS)
-				sched_yield();
-#if defined(__x86_64__) || defined(__i386__)
-			else
-				__builtin_ia32_pause();
-#endif
-		particles(d, s, d->band_end, &d->wlog[1]);
-		bar_wait(&p->bar); /* every particle moved */
+		if (p->job == JOB_STEP)
+			step_second(p->d, p);
+		else
+			rows_job(p->d, p->rows);
+		handoff_post(&p->done);
 	}
 	return NULL;
 }
 
+static void pool_post(struct pool *p, enum pool_job job)
+{
+	p->job = job;
+	handoff_post(&p->go);
+}
+
+static void pool_run_rows(struct pool *p, struct rows *rw)
+{
+	p->rows = rw;
+	pool_post(p, JOB_ROWS);
+}
+
+static void pool_wait_done(struct pool *p)
+{
+	p->done_seen = handoff_wait(&p->done, p->done_seen);
+}
+
 static int pool_start(struct tw_dem *d)
 {
-	struct pool *p = calloc(1, sizeof(*p));
+	struct pool *p = aligned_alloc(64, (sizeof(*p) + 63) / 64 * 64);
 
 	if (!p)
 		return -ENOMEM;
+	memset(p, 0, sizeof(*p));
 	p->d = d;
-	atomic_init(&p->bar.gen, 0);
-	atomic_init(&p->bar.count, 0);
-	atomic_init(&p->bar.sleepers, 0);
-	pthread_mutex_init(&p->bar.mu, NULL);
-	pthread_cond_init(&p->bar.cv, NULL);
-	d->pool = p;
-	atomic_init(&p->pairs_done, -1);
 	if (pthread_create(&p->th, NULL, pool_main, p) != 0) {
-		pool_stop(d);
+		free(p);
 		return -EAGAIN;
 	}
 	p->running = 1;
+	d->pool = p;
 	return 0;
 }
 
@@ -906,12 +1077,9 @@ static void pool_stop(struct tw_dem *d)
 	if (!p)
 		return;
 	if (p->running) {
-		p->quit = 1;
-		bar_wait(&p->bar);
+		pool_post(p, JOB_QUIT);
 		pthread_join(p->th, NULL);
 	}
-	pthread_mutex_destroy(&p->bar.mu);
-	pthread_cond_destroy(&p->bar.cv);
 	free(p);
 	d->pool = NULL;
 }
@@ -921,29 +1089,31 @@ double tw_dem_step(struct tw_dem *d)
 	double unb = 0, con = 0, ncon = 0, wf[6] = {0};
 	struct pool *p;
 
-	/* a particle has moved half the skin since the list was made (the last step saw it) */
-	if (!d->nb_j || d->moved)
-		if (tw_dem_neighbours(d) < 0)
-			return NAN;
 	if (!d->pairs)
 		d->pairs = pick_pairs();
 	if (d->nthreads > 1 && !d->pool && d->n > 2000)
 		pool_start(d);
+	/* a particle has moved half the skin since the list was made (the last step saw it) */
+	if (!d->nb_j || d->moved)
+		if (tw_dem_neighbours(d) < 0)
+			return NAN;
 	p = d->pool;
 	if (p) {
-		int s = particle_split(d);
+		struct tw_wall_log w0, w1;
 
-		wall_log_at(d, 0, 0);
-		wall_log_at(d, 1, s);
-		wall_log_at(d, 2, d->band_end);
-		bar_wait(&p->bar);
-		sweep(d, 0, s, 0, &d->wlog[0]);
-		atomic_store_explicit(&p->pairs_done, d->steps, memory_order_release);
-		bar_wait(&p->bar);
+		pool_post(p, JOB_STEP);
+		wall_log_at(d, &w0, 0);
+		wall_log_at(d, &w1, d->split);
+		sweep(d, 0, d->split, 0, &w0, NULL);
+		p->band_seen = handoff_wait(&p->band, p->band_seen);
+		particles(d, d->split, d->band_end, &w1);
+		pool_wait_done(p);
+		d->wlog[0] = w0;
+		d->wlog[1] = w1;
 	} else {
-		wall_log_at(d, 0, 0);
+		wall_log_at(d, &d->wlog[0], 0);
 		d->wlog[1].n = d->wlog[2].n = 0;
-		sweep(d, 0, d->n, 0, &d->wlog[0]);
+		sweep(d, 0, d->n, 0, &d->wlog[0], NULL);
 	}
 	/* the sums in a fixed order: the walls' in particle order, the rest by blocks */
 	for (int t = 0; t < 3; t++)

@@ -321,7 +321,8 @@ struct tw_dem {
 	} wlog[3];
 	int *wall_k;		/* room for the logs: 6 per particle */
 	double *wall_fn;
-	int band_end;		/* the first part's rows reach the second's particles up to here */
+	int split, band_end;	/* two threads: the second part's first particle; the first
+				 * part's rows reach the second's particles up to band_end */
 	/* threads */
 	int nthreads;
 	void *pool;

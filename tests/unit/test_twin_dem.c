@@ -4,8 +4,9 @@
  * spring grows as ks times the slip until the Coulomb limit μ fn; a sphere oscillating on a
  * wall keeps its energy without damping and, with Cundall's local damping α, loses the share
  * (1 − α)/(1 + α) of it each half cycle; the neighbour list finds every pair a brute-force
- * search finds; two threads give the same positions, velocities and forces as one, bit for
- * bit.
+ * search finds; two threads give the same positions, velocities, forces and neighbour list as
+ * one, bit for bit, wherever they part the particles and when the second sleeps between
+ * steps.
  */
 #include <setjmp.h>
 #include <stdarg.h>
@@ -15,6 +16,7 @@
 #include "tc_assert.h"
 
 #include <gsl/gsl_rng.h>
+#include <time.h>
 
 #include "../../twin/twin_internal.h"
 
@@ -178,13 +180,14 @@ static void neighbour_list_finds_every_pair(void **state)
 	tw_dem_free(&d);
 }
 
-/* A box of 13 × 13 × 14 spheres pressed together, shaken, with friction, gravity and walls:
- * `steps` steps on `threads` threads. */
-static void shaken_box(struct tw_dem *d, int threads, int steps)
+/* A box of 13 × 13 × `layers` spheres pressed together, shaken, with friction, gravity and
+ * walls: `steps` steps on `threads` threads, `pause_us` microseconds apart. */
+static void shaken_box(struct tw_dem *d, int threads, int layers, int steps, int pause_us)
 {
 	gsl_rng *rng = gsl_rng_alloc(gsl_rng_mt19937);
-	const int m = 13, n = m * m * 14;
+	const int m = 13, n = m * m * layers;
 	const double a = 2e-3;
+	const struct timespec pause = {0, 1000L * pause_us};
 
 	assert_int_equal(tw_dem_alloc(d, n, threads), 0);
 	for (int i = 0; i < n; i++) {
@@ -197,7 +200,7 @@ static void shaken_box(struct tw_dem *d, int threads, int steps)
 	}
 	for (int k = 0; k < 3; k++) {
 		d->lo[k] = 0;
-		d->hi[k] = (k < 2 ? m : 14) * a;
+		d->hi[k] = (k < 2 ? m : layers) * a;
 		d->wall_on[2 * k] = d->wall_on[2 * k + 1] = 1;
 	}
 	d->E = 100e6;
@@ -208,31 +211,65 @@ static void shaken_box(struct tw_dem *d, int threads, int steps)
 	d->g = 9.81;
 	d->skin = 0.05e-3;
 	tw_dem_masses(d, 2600, 1);
-	for (int k = 0; k < steps; k++)
+	for (int k = 0; k < steps; k++) {
 		tw_dem_step(d);
+		if (pause_us > 0)
+			nanosleep(&pause, NULL);
+	}
 	gsl_rng_free(rng);
+}
+
+/* Everything a step leaves, and the neighbour list it made, the same bit for bit in a and b. */
+static void assert_same_bits(const struct tw_dem *a, const struct tw_dem *b)
+{
+	size_t v3 = 3 * (size_t)a->n * sizeof(double);
+
+	assert_int_equal(a->rebuilds, b->rebuilds);
+	assert_memory_equal(a->x, b->x, v3);
+	assert_memory_equal(a->v, b->v, v3);
+	assert_memory_equal(a->w, b->w, v3);
+	assert_memory_equal(a->f, b->f, v3);
+	assert_memory_equal(a->tq, b->tq, v3);
+	assert_memory_equal(a->wall_force, b->wall_force, sizeof(a->wall_force));
+	assert_int_equal(a->ncontacts, b->ncontacts);
+	assert_true(a->mean_unbal == b->mean_unbal && a->mean_contact == b->mean_contact);
+	assert_int_equal(a->nb_n, b->nb_n);
+	assert_memory_equal(a->nb_start, b->nb_start, ((size_t)a->n + 1) * sizeof(int));
+	assert_memory_equal(a->nb_j, b->nb_j, (size_t)a->nb_n * sizeof(int));
+	assert_memory_equal(a->nb_ft, b->nb_ft, 3 * (size_t)a->nb_n * sizeof(double));
 }
 
 static void two_threads_give_the_same_bits_as_one(void **state)
 {
 	struct tw_dem a, b;
-	size_t v3;
 
 	(void)state;
-	shaken_box(&a, 1, 150);
-	shaken_box(&b, 2, 150);
-	assert_true(a.n > 2000); /* large enough for the second thread */
-	assert_true(a.rebuilds > 2 && a.ncontacts > a.n);
-	assert_int_equal(a.rebuilds, b.rebuilds);
-	v3 = 3 * (size_t)a.n * sizeof(double);
-	assert_memory_equal(a.x, b.x, v3);
-	assert_memory_equal(a.v, b.v, v3);
-	assert_memory_equal(a.w, b.w, v3);
-	assert_memory_equal(a.f, b.f, v3);
-	assert_memory_equal(a.tq, b.tq, v3);
-	assert_memory_equal(a.wall_force, b.wall_force, sizeof(a.wall_force));
-	assert_int_equal(a.ncontacts, b.ncontacts);
-	assert_true(a.mean_unbal == b.mean_unbal && a.mean_contact == b.mean_contact);
+	/* 14 and 15 layers: the threads part the particles at different places, the second
+	 * part's first particles (the band the first part's pairs reach) moved by the first
+	 * thread; both list builds split between the threads too */
+	for (int layers = 14; layers <= 15; layers++) {
+		shaken_box(&a, 1, layers, 150, 0);
+		shaken_box(&b, 2, layers, 150, 0);
+		assert_true(a.n > 2000); /* large enough for the second thread */
+		assert_true(a.rebuilds > 2 && a.ncontacts > a.n);
+		assert_true(b.split > 0 && b.split < b.n && b.band_end > b.split);
+		assert_same_bits(&a, &b);
+		tw_dem_free(&a);
+		tw_dem_free(&b);
+	}
+}
+
+/* Steps far apart (a caller that does other work between them): the second thread sleeps
+ * between steps and wakes for each, and the figures are those of one thread. */
+static void two_threads_wake_for_each_step_with_the_same_bits(void **state)
+{
+	struct tw_dem a, b;
+
+	(void)state;
+	shaken_box(&a, 1, 14, 40, 0);
+	shaken_box(&b, 2, 14, 40, 3000);
+	assert_true(a.rebuilds > 1);
+	assert_same_bits(&a, &b);
 	tw_dem_free(&a);
 	tw_dem_free(&b);
 }
@@ -245,6 +282,7 @@ int main(void)
 		cmocka_unit_test(local_damping_removes_its_share_each_half_cycle),
 		cmocka_unit_test(neighbour_list_finds_every_pair),
 		cmocka_unit_test(two_threads_give_the_same_bits_as_one),
+		cmocka_unit_test(two_threads_wake_for_each_step_with_the_same_bits),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
 }
