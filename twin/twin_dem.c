@@ -714,32 +714,19 @@ static void (*pick_pairs(void))(struct tw_dem *, int, int)
 	return pairs_any;
 }
 
-/* Whether a particle presses on a wall (the test wall_forces makes, wall by wall). */
-static int wall_touch(const struct tw_dem *d, const double *xi, double ri)
-{
-	int touch = 0;
-
-	for (int k = 0; k < 6; k++) {
-		int ax = k >> 1;
-		double pen = (k & 1) ? xi[ax] + ri - d->hi[ax] : d->lo[ax] - (xi[ax] - ri);
-
-		touch |= d->wall_on[k] && pen > 0;
-	}
-	return touch;
-}
-
-/* A particle's contacts with the walls it is near; returns the walls it presses on (a bit
- * each), whose tangential springs may hold a force: the others' are zero, so that a particle
- * that touches no wall and held none need not come here (wall_touch). */
-static unsigned char wall_forces(const struct tw_dem *d, int i, double *fi, double *ti,
-				 const double *vi, const double *wi, const double *xi,
+/* A particle's contacts with the walls of `walls` (a bit each: those it presses on and those
+ * whose springs it held, wall_touch); returns the walls it presses on, whose tangential
+ * springs may hold a force: the others' are zero, so that a particle that touches no wall and
+ * held none need not come here. The walls in increasing order, as a loop over the six. */
+static unsigned char wall_forces(const struct tw_dem *d, int i, unsigned walls, double *fi,
+				 double *ti, const double *vi, const double *wi, const double *xi,
 				 struct tw_wall_log *wl)
 {
 	double ri = d->r[i];
 	unsigned char held = 0, was = d->wall_hist[i];
 
-	for (int k = 0; k < 6; k++) {
-		int ax = k >> 1, hi = k & 1;
+	for (; walls; walls &= walls - 1) {
+		int k = __builtin_ctz(walls), ax = k >> 1, hi = k & 1;
 		double pen, kn, ks, *ft, nrm = hi ? -1.0 : 1.0, vt[3], fn, ftm, lim;
 
 		if (!d->wall_on[k])
@@ -800,6 +787,19 @@ static inline __attribute__((always_inline)) void damp(v4d *F, double a, const v
 	*F -= (v4d)(s & ((*v > 0) | (*v < 0))); /* NaN: no damping, as sgn gave 0 */
 }
 
+/* The walls (a bit each, in the order -x +x -y +y -z +z) that a particle at X of radius ri
+ * presses on among those of `on`: the penetrations lo - (x - r) and x + r - hi that
+ * wall_forces computes, three axes at a time. */
+static inline __attribute__((always_inline)) unsigned
+wall_touch(const v4d *X, double ri, const v4d *lo, const v4d *hi, unsigned on)
+{
+	const v4d R = {ri, ri, ri, ri};
+	const v4l pl = (v4l)(*lo - (*X - R) > 0), ph = (v4l)(*X + R - *hi > 0);
+
+	return on & (unsigned)((pl[0] & 1) | (ph[0] & 2) | (pl[1] & 4) | (ph[1] & 8) |
+			       (pl[2] & 16) | (ph[2] & 32));
+}
+
 /* Particles [i0, i1) (i0 a multiple of TW_BLK): their contacts summed, walls, gravity,
  * damping, the update; the blocks' diagnostics (normal force, contacts, unbalanced force). */
 static inline __attribute__((always_inline)) void particles_body(struct tw_dem *d, int i0, int i1,
@@ -815,6 +815,11 @@ static inline __attribute__((always_inline)) void particles_body(struct tw_dem *
 	unsigned char *restrict whist = d->wall_hist;
 	const double *restrict xl = d->xlist;
 	const double dt = d->dt, a = d->damp, g = d->g, lim = 0.25 * d->skin * d->skin;
+	const v4d lo = {d->lo[0], d->lo[1], d->lo[2], 0}, hi = {d->hi[0], d->hi[1], d->hi[2], 0};
+	unsigned on = 0;
+
+	for (int k = 0; k < 6; k++)
+		on |= d->wall_on[k] ? 1u << k : 0;
 
 	for (int b0 = i0; b0 < i1; b0 += TW_BLK) {
 		const int b1 = b0 + TW_BLK < i1 ? b0 + TW_BLK : i1;
@@ -849,8 +854,13 @@ static inline __attribute__((always_inline)) void particles_body(struct tw_dem *
 			ti[0] = in1[3] + own1[3], ti[1] = in2[0] + own2[0],
 			ti[2] = in2[1] + own2[1];
 			fi[2] -= m[i] * g;
-			if (near[i] && (whist[i] || wall_touch(d, xi, ri)))
-				whist[i] = wall_forces(d, i, fi, ti, vi, wi, xi, wl);
+			if (near[i]) {
+				const v4d X = {xi[0], xi[1], xi[2], 0};
+				const unsigned walls = whist[i] | wall_touch(&X, ri, &lo, &hi, on);
+
+				if (walls)
+					whist[i] = wall_forces(d, i, walls, fi, ti, vi, wi, xi, wl);
+			}
 			usum += fabs(fi[0]) + fabs(fi[1]) + fabs(fi[2]);
 			{
 				v4d F = {fi[0], fi[1], fi[2], 0}, T = {ti[0], ti[1], ti[2], 0};
