@@ -238,12 +238,15 @@ static int index_pairs(struct tw_dem *d)
 
 /* ---- neighbour list ------------------------------------------------------------------------ */
 
-/* The cell grid the list is made from: cells of 2 rmax + skin, each a list in increasing
- * index (head, next). */
+/* The cell grid the list is made from: cells of 2 rmax + skin, x fastest; the particles
+ * sorted by cell (each cell's in increasing index: idx from start[cell]), with their
+ * positions and radii in that order (p: x, y, z, r), so that a row's candidates are read
+ * from three runs of memory per layer of cells (the three cells along x are contiguous). */
 struct cells {
 	int nc[3];
 	double lo[3], cs;
-	int *head, *next;
+	int *start, *idx;
+	double *p;
 };
 
 /* A range of the list's rows being made (one thread's): its pairs in nj (by row, then j), the
@@ -264,55 +267,58 @@ static void cell_of(const struct cells *c, const double *xi, int *ci)
 	}
 }
 
-/* The rows [i0, i1): for each i, the j > i closer than r_i + r_j + skin, in increasing j. */
+/* The rows [i0, i1): for each i, the j > i closer than r_i + r_j + skin, in increasing j. The
+ * candidates are appended without a branch (the test decides whether the next one overwrites
+ * it), room for a whole layer's made first. */
 static void collect_rows(const struct tw_dem *d, struct rows *rw)
 {
 	const struct cells *c = rw->c;
+	const int nx = c->nc[0], ny = c->nc[1], nz = c->nc[2];
+	const double skin = d->skin;
 	int m = 0, cap = rw->cap, *nj = rw->nj;
 
 	for (int i = rw->i0; i < rw->i1; i++) {
-		int ci[3], start = m;
-		const double *xi = d->x + 3 * i;
+		int ci[3], first = m;
+		const double *xi = d->x + 3 * i, ri = d->r[i];
+		const double x0 = xi[0], x1 = xi[1], x2 = xi[2];
 
 		rw->ns[i] = m;
 		cell_of(c, xi, ci);
-		/* collect j > i from the 27 cells, then sort (small insertion sort) */
-		for (int dz = -1; dz <= 1; dz++)
-			for (int dy = -1; dy <= 1; dy++)
-				for (int dx = -1; dx <= 1; dx++) {
-					int a = ci[0] + dx, b = ci[1] + dy, e = ci[2] + dz;
-					if (a < 0 || b < 0 || e < 0 || a >= c->nc[0] ||
-					    b >= c->nc[1] || e >= c->nc[2])
-						continue;
-					for (int j = c->head[a + c->nc[0] * (b + c->nc[1] * e)];
-					     j >= 0; j = c->next[j]) {
-						double r2 = 0, cut;
-						if (j <= i)
-							continue;
-						for (int k = 0; k < 3; k++) {
-							double q = d->x[3 * j + k] - xi[k];
-							r2 += q * q;
-						}
-						cut = d->r[i] + d->r[j] + d->skin;
-						if (r2 >= cut * cut)
-							continue;
-						if (m == cap) {
-							int *t = realloc(nj, (size_t)cap * 2 *
-										 sizeof(int));
-							if (!t) {
-								rw->nj = nj, rw->m = m;
-								rw->rc = -ENOMEM;
-								return;
-							}
-							nj = t;
-							cap *= 2;
-						}
-						nj[m++] = j;
+		for (int e = ci[2] - 1; e <= ci[2] + 1; e++)
+			for (int b = ci[1] - 1; b <= ci[1] + 1; b++) {
+				int a0 = ci[0] > 0 ? ci[0] - 1 : 0;
+				int a1 = ci[0] + 1 < nx ? ci[0] + 1 : nx - 1, q0, q1;
+
+				if (e < 0 || b < 0 || e >= nz || b >= ny)
+					continue;
+				q0 = c->start[a0 + nx * (b + ny * e)];
+				q1 = c->start[a1 + 1 + nx * (b + ny * e)];
+				if (m + (q1 - q0) > cap) {
+					int grow = cap * 2 > m + (q1 - q0) ? cap * 2 : m + (q1 - q0);
+					int *t = realloc(nj, (size_t)grow * sizeof(int));
+					if (!t) {
+						rw->nj = nj, rw->m = m;
+						rw->rc = -ENOMEM;
+						return;
 					}
+					nj = t;
+					cap = grow;
 				}
-		for (int a = start + 1; a < m; a++) {
+				for (int q = q0; q < q1; q++) {
+					const double *pj = c->p + 4 * (size_t)q;
+					const double e0 = pj[0] - x0, e1 = pj[1] - x1, e2 = pj[2] - x2;
+					const double r2 = e0 * e0 + e1 * e1 + e2 * e2;
+					const double cut = ri + pj[3] + skin;
+					const int j = c->idx[q];
+
+					nj[m] = j;
+					m += (j > i) & !(r2 >= cut * cut);
+				}
+			}
+		/* the cells' runs in increasing j each: sort the row (small insertion sort) */
+		for (int a = first + 1; a < m; a++) {
 			int v = nj[a], b = a - 1;
-			while (b >= start && nj[b] > v) {
+			while (b >= first && nj[b] > v) {
 				nj[b + 1] = nj[b];
 				b--;
 			}
@@ -379,7 +385,7 @@ int tw_dem_neighbours(struct tw_dem *d)
 	double hi[3] = {-INFINITY, -INFINITY, -INFINITY}, rmax = 0;
 	int *old_start = d->nb_start, *old_j = d->nb_j, old_n = d->nb_n;
 	double *old_ft = d->nb_ft;
-	int *ns = NULL, *nj = NULL, m;
+	int *ns = NULL, *nj = NULL, *cell, m;
 	double *nft = NULL;
 	struct cells c = {.lo = {INFINITY, INFINITY, INFINITY}};
 
@@ -403,27 +409,37 @@ int tw_dem_neighbours(struct tw_dem *d)
 			c.nc[k] = 1000;
 	}
 	ncell = c.nc[0] * c.nc[1] * c.nc[2];
-	c.head = malloc((size_t)ncell * sizeof(int));
-	c.next = malloc((size_t)n * sizeof(int));
+	c.start = calloc((size_t)ncell + 2, sizeof(int));
+	c.idx = malloc((size_t)n * sizeof(int) + 8);
+	c.p = malloc(4 * (size_t)n * sizeof(double) + 8);
+	cell = malloc((size_t)n * sizeof(int) + 8);
 	ns = calloc((size_t)n + 1, sizeof(int));
-	if (!c.head || !c.next || !ns) {
-		free(c.head), free(c.next), free(ns);
+	if (!c.start || !c.idx || !c.p || !cell || !ns) {
+		free(c.start), free(c.idx), free(c.p), free(cell), free(ns);
 		return tc_err(-ENOMEM, "twin: out of memory for the neighbour list");
 	}
-	for (int i = 0; i < ncell; i++)
-		c.head[i] = -1;
-	/* cells in reverse so that each cell's list is in increasing index */
-	for (int i = n - 1; i >= 0; i--) {
-		int ci[3], k;
+	/* a counting sort by cell, stable: each cell's particles in increasing index */
+	for (int i = 0; i < n; i++) {
+		int ci[3];
 
 		cell_of(&c, d->x + 3 * i, ci);
-		k = ci[0] + c.nc[0] * (ci[1] + c.nc[1] * ci[2]);
-		c.next[i] = c.head[k];
-		c.head[k] = i;
+		cell[i] = ci[0] + c.nc[0] * (ci[1] + c.nc[1] * ci[2]);
+		c.start[cell[i] + 2]++;
 	}
+	for (int k = 0; k < ncell; k++)
+		c.start[k + 2] += c.start[k + 1];
+	for (int i = 0; i < n; i++) {
+		int q = c.start[cell[i] + 1]++;
+
+		c.idx[q] = i;
+		memcpy(c.p + 4 * (size_t)q, d->x + 3 * i, 3 * sizeof(double));
+		c.p[4 * (size_t)q + 3] = d->r[i];
+	}
+	free(cell);
 	m = collect_all_rows(d, &c, ns, &nj);
-	free(c.head);
-	free(c.next);
+	free(c.start);
+	free(c.idx);
+	free(c.p);
 	if (m >= 0)
 		nft = calloc((size_t)m * 3 + 3, sizeof(double));
 	if (m < 0 || !nft) {
