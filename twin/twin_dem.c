@@ -84,6 +84,7 @@ void tw_dem_free(struct tw_dem *d)
 	free(d->wall_fn);
 	free(d->xlist);
 	free(d->wall_ft);
+	free(d->wall_kn);
 	memset(d, 0, sizeof(*d));
 }
 
@@ -110,12 +111,13 @@ int tw_dem_alloc(struct tw_dem *d, int n, int nthreads)
 	d->blk = calloc(4 * (N / 256 + 1), sizeof(double));
 	d->wall_k = malloc(6 * N * sizeof(int) + 8);
 	d->wall_fn = malloc(6 * N * sizeof(double) + 8);
+	d->wall_kn = malloc(2 * N * sizeof(double) + 8);
 	d->nthreads = nthreads < 1 ? 1 : nthreads > 2 ? 2 : nthreads;
 	d->kn_ks = 1.4;
 	d->damp = 0.7;
 	if (!d->x || !d->v || !d->f || !d->w || !d->tq || !d->r || !d->m || !d->minv || !d->Iinv ||
 	    !d->nb_start || !d->xlist || !d->wall_ft || !d->near_wall || !d->wall_hist || !d->blk ||
-	    !d->wall_k || !d->wall_fn) {
+	    !d->wall_k || !d->wall_fn || !d->wall_kn) {
 		tw_dem_free(d);
 		return tc_err(-ENOMEM, "twin: out of memory for %d particles", n);
 	}
@@ -489,6 +491,7 @@ int tw_dem_neighbours(struct tw_dem *d)
 		}
 		/* a moving wall (a platen) may come closer: keep the top wall's neighbours near */
 		d->near_wall[i] = (unsigned char)(near || d->wall_on[5]);
+		tw_dem_contact_k(d, d->r[i], 0, &d->wall_kn[2 * i], &d->wall_kn[2 * i + 1]);
 	}
 	d->nb_start = ns;
 	d->nb_j = nj;
@@ -755,7 +758,7 @@ static unsigned char wall_forces(const struct tw_dem *d, int i, unsigned walls, 
 			continue;
 		}
 		held |= (unsigned char)(1u << k);
-		tw_dem_contact_k(d, ri, 0, &kn, &ks);
+		kn = d->wall_kn[2 * i], ks = d->wall_kn[2 * i + 1]; /* at the list's build */
 		fn = kn * pen;
 		fi[ax] += nrm * fn;
 		wl->k[wl->n] = k;

@@ -298,7 +298,8 @@ struct tw_dem {
 	/* neighbour list over pairs i < j (CSR), with the tangential spring force of each */
 	int *nb_start, *nb_j;
 	double *nb_ft;		/* component c of pair k at nb_ft[c * nb_n + k] */
-	double *nb_kn;		/* normal stiffness of each listed pair */
+	double *nb_kn;		/* normal stiffness of each listed pair (at the list's build) */
+	double *wall_kn;	/* each particle's normal and shear stiffness on a wall (the same) */
 	unsigned char *near_wall; /* particle within reach of a wall at the last list build */
 	int nb_n, nb_cap;
 	double *xlist, skin, rmax;
