@@ -159,9 +159,9 @@ void tw_dem_masses(struct tw_dem *d, double density, int scale_inertia)
  * packing: a pair's contact, a particle's sum and update, the wall contacts of one that held
  * some at the list's build); it moves no figure, only which thread computes it.
  */
-#define TW_COST_PAIR 1.0
+#define TW_COST_PAIR	 1.0
 #define TW_COST_PARTICLE 2.9
-#define TW_COST_WALL 4.1
+#define TW_COST_WALL	 4.1
 
 static void choose_split(struct tw_dem *d)
 {
@@ -296,7 +296,8 @@ static void collect_rows(const struct tw_dem *d, struct rows *rw)
 				q0 = c->start[a0 + nx * (b + ny * e)];
 				q1 = c->start[a1 + 1 + nx * (b + ny * e)];
 				if (m + (q1 - q0) > cap) {
-					int grow = cap * 2 > m + (q1 - q0) ? cap * 2 : m + (q1 - q0);
+					int grow =
+					    cap * 2 > m + (q1 - q0) ? cap * 2 : m + (q1 - q0);
 					int *t = realloc(nj, (size_t)grow * sizeof(int));
 					if (!t) {
 						rw->nj = nj, rw->m = m;
@@ -308,7 +309,8 @@ static void collect_rows(const struct tw_dem *d, struct rows *rw)
 				}
 				for (int q = q0; q < q1; q++) {
 					const double *pj = c->p + 4 * (size_t)q;
-					const double e0 = pj[0] - x0, e1 = pj[1] - x1, e2 = pj[2] - x2;
+					const double e0 = pj[0] - x0, e1 = pj[1] - x1,
+						     e2 = pj[2] - x2;
 					const double r2 = e0 * e0 + e1 * e1 + e2 * e2;
 					const double cut = ri + pj[3] + skin;
 					const int j = c->idx[q];
@@ -950,7 +952,7 @@ struct handoff {
 	atomic_int sleeping;
 };
 
-#define TW_SPINS 4000 /* pauses before a waiter sleeps: ~20-200 µs by the CPU */
+#define TW_SPINS 4000 /* pauses before a waiter sleeps (11 ns each here: 44 µs) */
 
 static inline void cpu_relax(void)
 {
