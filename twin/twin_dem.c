@@ -945,14 +945,19 @@ static void particles(struct tw_dem *d, int i0, int i1, struct tw_wall_log *wl)
  * rows that reach the caller's band are in), `done` (the worker's part is finished). A waiter
  * spins a while (when the parts are balanced they end within microseconds of each other) and
  * then sleeps on the counter (a futex), which a poster wakes only when someone sleeps on it:
- * a step costs no system call when both threads keep their cores.
+ * a step costs no system call when both threads keep their cores. How long it spins adapts,
+ * as an adaptive mutex does: halved each time the spin ended in a sleep (other work holds a
+ * core: spinning takes the time the other thread needs), grown back by a quarter each time it
+ * did not.
  */
 struct handoff {
 	_Alignas(64) atomic_uint seq;
 	atomic_int sleeping;
+	int spins; /* the waiter's (one thread waits on each counter) */
 };
 
-#define TW_SPINS 4000 /* pauses before a waiter sleeps (11 ns each here: 44 µs) */
+#define TW_SPINS     4000 /* at most, pauses before a waiter sleeps (11 ns each here: 44 µs) */
+#define TW_SPINS_MIN 64	  /* at least */
 
 static inline void cpu_relax(void)
 {
@@ -976,12 +981,16 @@ static unsigned handoff_wait(struct handoff *h, unsigned seen)
 {
 	unsigned s;
 
-	for (int k = 0; k < TW_SPINS; k++) {
+	for (int k = 0; k < h->spins; k++) {
 		s = atomic_load_explicit(&h->seq, memory_order_acquire);
-		if (s != seen)
+		if (s != seen) {
+			h->spins += h->spins / 4 + 1;
+			h->spins = h->spins < TW_SPINS ? h->spins : TW_SPINS;
 			return s;
+		}
 		cpu_relax();
 	}
+	h->spins = h->spins / 2 > TW_SPINS_MIN ? h->spins / 2 : TW_SPINS_MIN;
 	atomic_store(&h->sleeping, 1);
 	while ((s = atomic_load(&h->seq)) == seen) {
 #ifdef __linux__
@@ -1092,6 +1101,7 @@ static int pool_start(struct tw_dem *d)
 		return -ENOMEM;
 	memset(p, 0, sizeof(*p));
 	p->d = d;
+	p->go.spins = p->band.spins = p->done.spins = TW_SPINS;
 	if (pthread_create(&p->th, NULL, pool_main, p) != 0) {
 		free(p);
 		return -EAGAIN;
