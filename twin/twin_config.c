@@ -315,6 +315,8 @@ static int parse_calibration(const struct tc_cfg_ctx *cx, const config_setting_t
 					     tc_cfg_where(cx, s, where, sizeof(where)));
 		TRY(tc_cfg_number(cx, cal, nm, 1, 0, lo, hi, "", &v));
 		*a = v * sc;
+		if (a == &c->g_E || a == &c->g_nu)
+			c->cal_sets_gravel = 1;
 	}
 	return 0;
 }
@@ -593,9 +595,15 @@ out:
 	TRY(parse_material_twin(rig, c));
 
 	/* command-line overrides */
+	if (o && o->gravel)
+		TRY(tc_gravel_parse(o->gravel, &c->gravel));
+	/* the calibrated continuum-gravel values are those of the model the calibration ran: mc
+	 * keeps the material's when it was the linear gravel's (README: the calibration) */
+	if (c->cal_sets_gravel && c->cal_gravel >= 0 && (int)c->gravel != c->cal_gravel) {
+		c->g_E = rig->gravel.E_MPa * 1e6;
+		c->g_nu = rig->gravel.nu;
+	}
 	if (o) {
-		if (o->gravel)
-			TRY(tc_gravel_parse(o->gravel, &c->gravel));
 		if (o->effects)
 			TRY(set_enabled_list(c, o->effects, "--effects"));
 		if (isfinite(o->zone_mm)) {

@@ -65,6 +65,7 @@ struct tw_cfg {
 	int ncal;
 	char cal[3][48];
 	int cal_gravel;		/* the gravel model the calibration runs (enum), -1: the model's */
+	int cal_sets_gravel;	/* the calibrated block sets the continuum gravel's E or ν */
 	char cache_dir[TC_PATH_LEN];
 	int quiet;
 };

@@ -156,7 +156,8 @@ static void crust_out_of_bounds_is_refused_with_its_line(void **state)
 }
 
 /* The calibrated block sets the continuum gravel's modulus over the gravel material's (RIG.md's
- * 280 MPa), and --set over both; ν stays the material's. */
+ * 280 MPa) for the model the calibration ran (linear), not for mc; --set over both; ν stays
+ * the material's. */
 static void calibrated_gravel_modulus_overrides_the_material(void **state)
 {
 	struct tc_config rig;
@@ -185,10 +186,15 @@ static void calibrated_gravel_modulus_overrides_the_material(void **state)
 	assert_near(rig.gravel.E_MPa, 280, 1e-12);
 	tc_twin_opts_init(&o);
 	o.config = path;
+	o.gravel = "linear"; /* the model the shipped calibration runs */
 	assert_int_equal(tw_cfg_load(&c, &rig, &o), 0);
 	assert_near(c.g_E, 912.5e6, 1e-3);
 	assert_near(c.g_nu, rig.gravel.nu, 1e-12);
 	assert_near(c.crust_h, 0, 1e-15);
+	/* mc is not the model it was calibrated on: RIG.md's gravel */
+	o.gravel = "mc";
+	assert_int_equal(tw_cfg_load(&c, &rig, &o), 0);
+	assert_near(c.g_E, 280e6, 1e-3);
 
 	o.nset = 1;
 	o.set_name[0] = "gravel.E_MPa";
