@@ -310,7 +310,10 @@ class BridgeTest(BusTest):
                            capture_output=True, text=True)
         long_lines = p.stdout.splitlines()
         self.assertEqual(len(long_lines), 2000)
-        self.assertRegex(long_lines[3], r"slcan0\s+181\s+\[8\]\s+00 00 00 00 40 42 0F 00")
+        # the first scan's first PDO (where it falls among the host's own NMT and guarding
+        # frames depends on their timing: the fourth line in most runs, the third in some)
+        first_181 = next(l for l in long_lines if re.search(r"slcan0\s+181\s", l))
+        self.assertRegex(first_181, r"slcan0\s+181\s+\[8\]\s+00 00 00 00 40 42 0F 00")
 
         # and replayed, the log gives the live session again
         rep = run(["replay", self.path("bus.log"), "--fast", "-c", self.rig, "-o",
