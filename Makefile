@@ -110,7 +110,7 @@ run: deps
 	@echo "make run: wrote session.h5 and report.html"
 
 test: deps
-	$(MAKE) --no-print-directory all build/tcrig-san build/tcrig-perturbed $(UNIT_BIN)
+	$(MAKE) --no-print-directory -j$(TEST_JOBS) all build/tcrig-san build/tcrig-perturbed $(UNIT_BIN)
 	$(MAKE) --no-print-directory unit
 	$(MAKE) --no-print-directory integration
 	$(MAKE) --no-print-directory fuzz-short
@@ -119,10 +119,12 @@ test: deps
 unit: $(UNIT_BIN)
 	@set -e; for t in $(UNIT_BIN); do echo "== $$t"; ASAN_OPTIONS=detect_leaks=1 $$t; done
 
+# the integration modules, TEST_JOBS at a time (each in its own process; TEST_JOBS=1: one by one)
+TEST_JOBS ?= 2
 integration: build/tcrig build/tcrig-san build/tcrig-perturbed
 	TCRIG=$(CURDIR)/build/tcrig TCRIG_SAN=$(CURDIR)/build/tcrig-san \
 	  TCRIG_PERTURBED=$(CURDIR)/build/tcrig-perturbed \
-	  $(PYTHON) -m unittest discover -s tests/integration -p 'test_*.py' -v
+	  $(PYTHON) tests/integration/run_parallel.py -j $(TEST_JOBS)
 
 bench: build/tcrig $(BENCH_BIN)
 	@set -e; for b in $(BENCH_BIN); do $$b; done
