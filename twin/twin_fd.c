@@ -51,6 +51,11 @@ void tw_fd_free(struct tw_fd *fd)
 	free(fd->sup_eq);
 	free(fd->sup_sign);
 	free(fd->sup_on);
+	free(fd->sup_work);
+	for (int h = 0; h < 2; h++) {
+		free(fd->sup_pen[h]);
+		free(fd->rhs_hist[h]);
+	}
 	free(fd->u);
 	free(fd->rhs);
 	free(fd->fg);
@@ -257,7 +262,8 @@ int tw_fd_build(struct tw_fd *fd, const struct tw_fd_params *p)
 		fd->sup_eq = calloc((size_t)cap + 1, sizeof(int));
 		fd->sup_sign = calloc((size_t)cap + 1, 1);
 		fd->sup_on = calloc((size_t)cap + 1, 1);
-		if (!fd->sup_eq || !fd->sup_sign || !fd->sup_on)
+		fd->sup_work = calloc((size_t)cap + 1, sizeof(int));
+		if (!fd->sup_eq || !fd->sup_sign || !fd->sup_on || !fd->sup_work)
 			rc = -ENOMEM;
 		fd->k_pen = 100.0 * fd->el[0].Ke[2][2];
 		if (p->support)
@@ -320,6 +326,7 @@ void tw_fd_reset(struct tw_fd *fd)
 	memset(fd->yield, 0, (size_t)fd->nzone);
 	if (fd->mc_buf)
 		memset(fd->mc_buf, 0, ((size_t)fd->nzone * 32) * sizeof(double));
+	fd->sup_hist = 0;
 	fd->mc_worst = 0;
 	fd->mc_unconverged = 0;
 	fd->mc_halvings = 0;
@@ -402,30 +409,101 @@ static double mean_abs(const double *v, int n)
 	return n ? s / n : 0;
 }
 
-/* Updates the base's active set from the displacements; 1 if it changed. */
+/* Sets support s on or off: the matrix's diagonal now, the factor's in the caller's batch
+ * (sup_work: the equations turned on from the front, those turned off from the back). */
+static void support_flip(struct tw_fd *fd, int s, int on, int *non, int *noff)
+{
+	int e = fd->sup_eq[s];
+
+	*tw_sp_diag(&fd->sp, e) += on ? fd->k_pen : -fd->k_pen;
+	fd->sup_on[s] = (unsigned char)on;
+	if (on)
+		fd->sup_work[(*non)++] = e;
+	else
+		fd->sup_work[fd->nsup - ++*noff] = e;
+}
+
+/* The factor follows the supports flipped since the batch began: two updates at most. */
+static int support_commit(struct tw_fd *fd, int non, int noff)
+{
+	if (tw_sp_diag_update(&fd->sp, fd->sup_work, non, fd->k_pen) < 0 ||
+	    tw_sp_diag_update(&fd->sp, fd->sup_work + fd->nsup - noff, noff, -fd->k_pen) < 0)
+		return -EDOM;
+	return non + noff;
+}
+
+/* Updates the supports' active set from the displacements; the number changed. */
 static int update_support(struct tw_fd *fd)
 {
-	int changed = 0;
+	int non = 0, noff = 0;
 
 	for (int s = 0; s < fd->nsup; s++) {
-		int e = fd->sup_eq[s];
-		double pen = fd->sup_sign[s] * fd->u[e]; /* > 0: into the wall or base */
+		double pen = fd->sup_sign[s] * fd->u[fd->sup_eq[s]]; /* > 0: into the wall or base */
 		int on = fd->sup_on[s];
 
 		if (on && pen < 0) /* the penalty pulls it back: it lifts off here */
 			on = 0;
 		else if (!on && pen > 0)
 			on = 1;
-		if (on != fd->sup_on[s]) {
-			double *d = tw_sp_diag(&fd->sp, e);
-			*d += on ? fd->k_pen : -fd->k_pen;
-			fd->sup_on[s] = (unsigned char)on;
-			if (tw_sp_rank1(&fd->sp, e, on ? fd->k_pen : -fd->k_pen) < 0)
-				return -1;
-			changed = 1;
+		if (on != fd->sup_on[s])
+			support_flip(fd, s, on, &non, &noff);
+	}
+	return support_commit(fd, non, noff);
+}
+
+/* Lift-off forecast for the linear solve (exact answers, fewer solves): a support's
+ * penetration is linear in the load while the active set holds, so it is extrapolated from
+ * the last two steps along the load's last change (λ: the new load's share of that change) and
+ * a support forecast to lift off is taken off before the solve. update_support still checks
+ * every support afterwards: a wrong forecast costs the solve it was meant to save, no more.
+ * On the −20 °C program the mould's walls lift off a few grid points at a time over most of
+ * the steps, each time a second solve before. */
+static int forecast_liftoff(struct tw_fd *fd)
+{
+	const double *r0 = fd->rhs_hist[0], *r1 = fd->rhs_hist[1];
+	double dd = 0, dr = 0, lambda;
+	int non = 0, noff = 0;
+
+	if (fd->sup_hist < 2 || fd->no_forecast)
+		return 0;
+	for (int i = 0; i < fd->neq; i++) {
+		double d = r1[i] - r0[i];
+		dd += d * d;
+		dr += d * (fd->rhs[i] - r1[i]);
+	}
+	if (!(dd > 0))
+		return 0;
+	lambda = dr / dd;
+	for (int s = 0; s < fd->nsup; s++) {
+		double p1 = fd->sup_pen[1][s], p0 = fd->sup_pen[0][s];
+
+		if (fd->sup_on[s] && p1 + lambda * (p1 - p0) < 0)
+			support_flip(fd, s, 0, &non, &noff);
+	}
+	return support_commit(fd, non, noff);
+}
+
+/* After a step's solve: its load and penetrations become the forecast's last. */
+static int remember_step(struct tw_fd *fd)
+{
+	double *t;
+
+	if (!fd->sup_pen[0]) {
+		for (int h = 0; h < 2; h++) {
+			fd->sup_pen[h] = malloc((size_t)fd->nsup * sizeof(double));
+			fd->rhs_hist[h] = malloc((size_t)fd->neq * sizeof(double));
+			if (!fd->sup_pen[h] || !fd->rhs_hist[h])
+				return tc_err(-ENOMEM, "twin: out of memory");
 		}
 	}
-	return changed;
+	t = fd->sup_pen[0], fd->sup_pen[0] = fd->sup_pen[1], fd->sup_pen[1] = t;
+	t = fd->rhs_hist[0], fd->rhs_hist[0] = fd->rhs_hist[1], fd->rhs_hist[1] = t;
+	for (int s = 0; s < fd->nsup; s++)
+		fd->sup_pen[1][s] = fd->sup_sign[s] * fd->u[fd->sup_eq[s]];
+	memcpy(fd->rhs_hist[1], fd->rhs, (size_t)fd->neq * sizeof(double));
+	if (fd->sup_hist < 2)
+		fd->sup_hist++;
+	return 0;
 }
 
 /* Mohr–Coulomb at the gravel zones' centres: new plastic strains from the committed ones;
@@ -491,11 +569,15 @@ static void plastic_load(const struct tw_fd *fd, const double *a, const double *
 	}
 }
 
-/* The linear (no mc) equilibrium: one solve, again while the supports' active set changes. */
+/* The linear (no mc) equilibrium: one solve, again while the supports' active set changes
+ * (after the forecast's changes). */
 static int elastic_solve(struct tw_fd *fd, int max_iter)
 {
 	int it = 0, rc;
 
+	tw_fd_rhs(fd);
+	if (fd->nsup && forecast_liftoff(fd) < 0)
+		return -EDOM;
 	for (;;) {
 		it++;
 		tw_fd_rhs(fd);
@@ -509,6 +591,8 @@ static int elastic_solve(struct tw_fd *fd, int max_iter)
 				return -EDOM;
 			if (ch && it < max_iter)
 				continue;
+			if (remember_step(fd) < 0)
+				return -ENOMEM;
 		}
 		return it;
 	}

@@ -90,7 +90,7 @@ struct tw_sparse {
 	int n;
 	int started;
 	int *iperm;
-	int simplicial; /* set before tw_sp_build: a factor that tw_sp_rank1 can modify */
+	int simplicial; /* set before tw_sp_build: a factor that tw_sp_diag_update can modify */
 	int converted;	/* the factor was made supernodal and converted to simplicial LDLᵀ */
 };
 
@@ -100,8 +100,9 @@ int tw_sp_build(struct tw_sparse *s, int n, const int *r, const int *c, const do
 /* Address of A(j, j), for changing a diagonal (then refactor). */
 double *tw_sp_diag(struct tw_sparse *s, int j);
 int tw_sp_factor(struct tw_sparse *s);
-/* L Lᵀ := A + k e_j e_jᵀ (k may be negative), without refactoring (simplicial factors). */
-int tw_sp_rank1(struct tw_sparse *s, int j, double k);
+/* L Lᵀ := A + k Σ e_j e_jᵀ over the m equations j[] (k may be negative), without refactoring
+ * (simplicial factors): one rank-m update; A's own diagonal is the caller's to change. */
+int tw_sp_diag_update(struct tw_sparse *s, const int *j, int m, double k);
 int tw_sp_solve(struct tw_sparse *s, const double *b, double *x);
 /* The rows that tw_sp_solve_subset's loads are on (a copy is kept). */
 int tw_sp_subset(struct tw_sparse *s, const int *rows, int nrows);
@@ -236,6 +237,11 @@ struct tw_fd {
 	signed char *sup_sign; /* +1: the wall resists u > 0; -1: it resists u < 0 */
 	unsigned char *sup_on;
 	double k_pen;
+	/* the linear solve's lift-off forecast: each support's penetration and the load at the
+	 * last two steps (sup_hist of them), a list of equations to change */
+	double *sup_pen[2], *rhs_hist[2];
+	int sup_hist, *sup_work;
+	int no_forecast; /* 1: without it (the unit test's reference) */
 	struct tw_sparse sp;
 	double *u, *rhs, *fg, *tmp;
 	double *eps;		/* per zone: isotropic eigenstrain (strain) */

@@ -2,7 +2,7 @@
  * twin_sparse.c - sparse symmetric positive definite solves for the twin's quasi-static
  * mechanics, with CHOLMOD (SuiteSparse): a matrix is assembled once from triplets, analysed and
  * factored once (supernodal), and then solved many times (one solve per equilibrium iteration);
- * a change of a diagonal value (a support coming into or out of contact) is a rank-one update of
+ * changes of diagonal values (supports coming into or out of contact) are a low-rank update of
  * the factor, kept simplicial for that.
  */
 #include "twin_internal.h"
@@ -138,7 +138,7 @@ int tw_sp_factor(struct tw_sparse *s)
 		return tc_err(-EDOM, "twin: the stiffness matrix is not positive definite (a part "
 				     "of the model is not held: status %d)",
 			      s->cm.status);
-	/* a factor that tw_sp_rank1 modifies: simplicial LDLᵀ, converted from the supernodal
+	/* a factor that tw_sp_diag_update modifies: simplicial LDLᵀ, converted from the supernodal
 	 * factorisation (six times faster than a simplicial one here; its solves are the faster) */
 	if (s->simplicial) {
 		if (!cholmod_change_factor(CHOLMOD_REAL, 0, 0, 1, 1, s->L, &s->cm))
@@ -201,29 +201,42 @@ int tw_sp_solve_subset(struct tw_sparse *s, const double *b, double *x)
 	return 0;
 }
 
-int tw_sp_rank1(struct tw_sparse *s, int j, double k)
+/* s->iperm: the factor's row of each equation (made at the first update) */
+static int ensure_iperm(struct tw_sparse *s)
 {
-	cholmod_sparse *C = cholmod_allocate_sparse((size_t)s->n, 1, 1, 1, 1, 0, CHOLMOD_REAL,
-						    &s->cm);
+	const int *P = s->L->Perm;
+
+	if (s->iperm)
+		return 0;
+	s->iperm = malloc((size_t)s->n * sizeof(int));
+	if (!s->iperm)
+		return tc_err(-ENOMEM, "twin: out of memory");
+	for (int k = 0; k < s->n; k++)
+		s->iperm[P ? P[k] : k] = k;
+	return 0;
+}
+
+int tw_sp_diag_update(struct tw_sparse *s, const int *j, int m, double k)
+{
+	cholmod_sparse *C;
 	int ok;
 
+	if (m <= 0)
+		return 0;
+	if (ensure_iperm(s) < 0)
+		return -ENOMEM;
+	/* C: one column e_j·√|k| per equation, in the factor's permuted order; CHOLMOD applies
+	 * them together (a rank-m update costs far less than m rank-one updates) */
+	C = cholmod_allocate_sparse((size_t)s->n, (size_t)m, (size_t)m, 1, 1, 0, CHOLMOD_REAL,
+				    &s->cm);
 	if (!C)
 		return tc_err(-ENOMEM, "twin: out of memory");
-	((int *)C->p)[0] = 0;
-	((int *)C->p)[1] = 1;
-	if (!s->iperm) {
-		const int *P = s->L->Perm;
-
-		s->iperm = malloc((size_t)s->n * sizeof(int));
-		if (!s->iperm) {
-			cholmod_free_sparse(&C, &s->cm);
-			return tc_err(-ENOMEM, "twin: out of memory");
-		}
-		for (int k = 0; k < s->n; k++)
-			s->iperm[P ? P[k] : k] = k;
+	for (int c = 0; c < m; c++) {
+		((int *)C->p)[c] = c;
+		((int *)C->i)[c] = s->iperm[j[c]];
+		((double *)C->x)[c] = sqrt(fabs(k));
 	}
-	((int *)C->i)[0] = s->iperm[j]; /* C is in the factor's permuted order */
-	((double *)C->x)[0] = sqrt(fabs(k));
+	((int *)C->p)[m] = m;
 	ok = cholmod_updown(k > 0, C, s->L, &s->cm);
 	cholmod_free_sparse(&C, &s->cm);
 	if (!ok)

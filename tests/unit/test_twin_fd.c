@@ -4,7 +4,9 @@
  * bends into a plane section and reads it exactly (the incompatible modes: no locking); an
  * elastic bar pulled at its end stretches by F L / (E A) and contracts laterally by ν; the
  * bound crust on a continuum gravel takes its modulus in the layers it covers and the bound
- * fraction's in the layer it ends in, and restrains a cooled beam more, continuously in its depth.
+ * fraction's in the layer it ends in, and restrains a cooled beam more, continuously in its depth;
+ * the linear solve's lift-off forecast saves solves as the mould's walls let go of a cooling
+ * gravel, and changes no displacement and no contact.
  */
 #include <setjmp.h>
 #include <stdarg.h>
@@ -187,6 +189,71 @@ static void bound_crust_stiffens_the_gravel_top_continuously(void **state)
 	assert_near(r_above, r10, 5e-3 * (r10 - r0));
 }
 
+/* A quarter composite under its weight (the gravel pressed against the mould's walls by it),
+ * cooled from the top: at step k of n a cold front k/n of the way down, the eigenstrain
+ * e0·(k/n − depth) above it (depth as a fraction of beam and gravel), none below. */
+static void cool_composite_step(struct tw_fd *fd, int k, int n)
+{
+	const double e0 = -4e-4;
+
+	for (int z = 0; z < fd->nzone; z++) {
+		double depth = (fd->Hg + fd->H - fd->zc[3 * z + 2]) / (fd->H + fd->Hg);
+		fd->eps[z] = e0 * fmax(0, (double)k / n - depth);
+	}
+}
+
+static void build_heavy_composite(struct tw_fd *fd)
+{
+	struct tw_fd_params p = {0};
+
+	p.quarter = 1;
+	p.L = 0.26, p.W = 0.10, p.H = 0.05, p.Hg = 0.05, p.h = 0.01;
+	p.E_a = 7.5e9, p.nu_a = 0.25, p.rho_a = 2400;
+	p.E_g = 280e6, p.nu_g = 0.35, p.rho_g = 2200;
+	p.gravel_block = 1;
+	p.kn_area = 550e6 / 1e-3, p.ks_area = p.kn_area;
+	assert_int_equal(tw_fd_build(fd, &p), 0);
+}
+
+static void liftoff_forecast_saves_solves_and_changes_no_answer(void **state)
+{
+	struct tw_fd a, b;
+	const int n = 24;
+	int solves_a = 0, solves_b = 0, off = 0;
+
+	(void)state;
+	build_heavy_composite(&a);
+	build_heavy_composite(&b);
+	b.no_forecast = 1;
+	assert_true(a.nsup > 50);
+	for (int k = 0; k <= n; k++) {
+		int ia, ib;
+		double umax = 0;
+
+		cool_composite_step(&a, k, n);
+		cool_composite_step(&b, k, n);
+		ia = tw_fd_solve(&a, 1e-9, 100);
+		ib = tw_fd_solve(&b, 1e-9, 100);
+		assert_true(ia >= 1 && ib >= 1);
+		solves_a += ia, solves_b += ib;
+		/* the same contacts at every step, the same displacements to rounding */
+		assert_memory_equal(a.sup_on, b.sup_on, (size_t)a.nsup);
+		for (int i = 0; i < a.neq; i++)
+			umax = fmax(umax, fabs(b.u[i]));
+		for (int i = 0; i < a.neq; i++)
+			assert_near(a.u[i], b.u[i], 1e-9 * umax);
+	}
+	for (int s = 0; s < a.nsup; s++)
+		off += !a.sup_on[s];
+	/* the walls let go gradually: most of them by the end, over many steps */
+	assert_true(off > a.nsup / 4);
+	print_message("  forecast: %d solves against %d without, %d of %d wall contacts let go\n",
+		      solves_a, solves_b, off, a.nsup);
+	assert_true(solves_a < solves_b);
+	tw_fd_free(&a);
+	tw_fd_free(&b);
+}
+
 int main(void)
 {
 	const struct CMUnitTest tests[] = {
@@ -194,6 +261,7 @@ int main(void)
 		cmocka_unit_test(linear_eigenstrain_bends_into_a_plane_section),
 		cmocka_unit_test(elastic_bar_stretches_by_FL_over_EA),
 		cmocka_unit_test(bound_crust_stiffens_the_gravel_top_continuously),
+		cmocka_unit_test(liftoff_forecast_saves_solves_and_changes_no_answer),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
 }
