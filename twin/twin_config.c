@@ -209,35 +209,38 @@ static int parse_interlayer(const struct tc_cfg_ctx *cx, const config_setting_t 
 	return 0;
 }
 
-/* Calibration parameters by name: config name, address, SI factor, bounds (config units). */
+/* Calibration parameters by name: config name, address, SI factor, bounds (config units);
+ * own_model: a calibrated value of this one holds only for the gravel model the calibration
+ * ran (twin.calibration.gravel), the other models keep the material's. */
 struct tw_param_entry {
 	const char *name;
 	size_t off; /* of the double in struct tw_cfg */
 	double scale, lo, hi;
+	int own_model;
 };
 
 static const struct tw_param_entry tw_params[] = {
-	{"dem.contact_modulus_MPa", offsetof(struct tw_cfg, contact_modulus), 1e6, 1, 1e5},
-	{"interlayer.thickness_mm", offsetof(struct tw_cfg, il_thickness), 1e-3, 0.05, 10},
-	{"interlayer.pb_modulus_MPa", offsetof(struct tw_cfg, pb_modulus), 1e6, 1, 1e5},
-	{"interlayer.coverage", offsetof(struct tw_cfg, il_coverage), 1, 0.02, 1},
+	{"dem.contact_modulus_MPa", offsetof(struct tw_cfg, contact_modulus), 1e6, 1, 1e5, 0},
+	{"interlayer.thickness_mm", offsetof(struct tw_cfg, il_thickness), 1e-3, 0.05, 10, 0},
+	{"interlayer.pb_modulus_MPa", offsetof(struct tw_cfg, pb_modulus), 1e6, 1, 1e5, 0},
+	{"interlayer.coverage", offsetof(struct tw_cfg, il_coverage), 1, 0.02, 1, 0},
 	/* RIG.md: the coat is sprayed ±1 cm over the contact area */
-	{"interlayer.penetration_mm", offsetof(struct tw_cfg, crust_h), 1e-3, 0, 10},
+	{"interlayer.penetration_mm", offsetof(struct tw_cfg, crust_h), 1e-3, 0, 10, 0},
 	/* from unbound (the gravel's 280 MPa) to a lean bitumen-bound macadam at low
 	 * temperature (README: the bound crust) */
-	{"interlayer.crust_modulus_MPa", offsetof(struct tw_cfg, crust_E), 1e6, 280, 2000},
+	{"interlayer.crust_modulus_MPa", offsetof(struct tw_cfg, crust_E), 1e6, 280, 2000, 0},
 	/* the continuum gravel's modulus under the bonded beam: from RIG.md's triaxial-level
 	 * 280 MPa to ten times it (a compacted crushed stone's small-strain, interlocked
 	 * stiffness; README: the calibration) */
-	{"gravel.E_MPa", offsetof(struct tw_cfg, g_E), 1e6, 280, 2800},
+	{"gravel.E_MPa", offsetof(struct tw_cfg, g_E), 1e6, 280, 2800, 1},
 	/* granular layers' resilient Poisson ratios */
-	{"gravel.nu", offsetof(struct tw_cfg, g_nu), 1, 0.15, 0.45},
-	{"mould.wall_friction", offsetof(struct tw_cfg, wall_friction), 1, 0, 2},
-	{"dem.friction", offsetof(struct tw_cfg, friction), 1, 0.01, 2},
+	{"gravel.nu", offsetof(struct tw_cfg, g_nu), 1, 0.15, 0.45, 1},
+	{"mould.wall_friction", offsetof(struct tw_cfg, wall_friction), 1, 0, 2, 0},
+	{"dem.friction", offsetof(struct tw_cfg, friction), 1, 0.01, 2, 0},
 };
 
-int tw_cfg_param(struct tw_cfg *c, const char *name, double **addr, double *scale, double *lo,
-		 double *hi)
+/* The table's entry of a parameter, or an error that lists the known names. */
+static int param_entry(const char *name, const struct tw_param_entry **out)
 {
 	char known[512];
 	size_t len = 0;
@@ -246,16 +249,28 @@ int tw_cfg_param(struct tw_cfg *c, const char *name, double **addr, double *scal
 		const struct tw_param_entry *e = &tw_params[i];
 
 		if (strcmp(e->name, name) == 0) {
-			*addr = (double *)((char *)c + e->off);
-			*scale = e->scale;
-			*lo = e->lo;
-			*hi = e->hi;
+			*out = e;
 			return 0;
 		}
 		len += (size_t)snprintf(known + len, len < sizeof(known) ? sizeof(known) - len : 0,
 					"%s%s", i ? ", " : "", e->name);
 	}
 	return tc_err(-EINVAL, "no calibration parameter \"%s\" (known: %s)", name, known);
+}
+
+int tw_cfg_param(struct tw_cfg *c, const char *name, double **addr, double *scale, double *lo,
+		 double *hi)
+{
+	const struct tw_param_entry *e;
+	int rc = param_entry(name, &e);
+
+	if (rc < 0)
+		return rc;
+	*addr = (double *)((char *)c + e->off);
+	*scale = e->scale;
+	*lo = e->lo;
+	*hi = e->hi;
+	return 0;
 }
 
 static int parse_calibration(const struct tc_cfg_ctx *cx, const config_setting_t *tw,
@@ -302,21 +317,25 @@ static int parse_calibration(const struct tc_cfg_ctx *cx, const config_setting_t
 	for (int i = 0; i < config_setting_length(cal); i++) {
 		const config_setting_t *s = config_setting_get_elem(cal, (unsigned)i);
 		const char *nm = config_setting_name(s);
+		const struct tw_param_entry *e;
 		char name[64];
-		double *a, sc, lo, hi, v;
+		double *a, v;
 		char *dot;
 
 		tc_strlcpy(name, nm, sizeof(name));
 		dot = strchr(name, '_');
 		if (dot)
 			*dot = '.';
-		if (tw_cfg_param(c, name, &a, &sc, &lo, &hi) < 0)
+		if (param_entry(name, &e) < 0)
 			return tc_err_prefix(-EINVAL, "%s",
 					     tc_cfg_where(cx, s, where, sizeof(where)));
-		TRY(tc_cfg_number(cx, cal, nm, 1, 0, lo, hi, "", &v));
-		*a = v * sc;
-		if (a == &c->g_E || a == &c->g_nu)
-			c->cal_sets_gravel = 1;
+		TRY(tc_cfg_number(cx, cal, nm, 1, 0, e->lo, e->hi, "", &v));
+		a = (double *)((char *)c + e->off);
+		if (e->own_model && c->ncal_own < (int)TC_ARRAY_SIZE(c->cal_own_off)) {
+			c->cal_own_off[c->ncal_own] = e->off;
+			c->cal_own_was[c->ncal_own++] = *a;
+		}
+		*a = v * e->scale;
 	}
 	return 0;
 }
@@ -599,10 +618,9 @@ out:
 		TRY(tc_gravel_parse(o->gravel, &c->gravel));
 	/* the calibrated continuum-gravel values are those of the model the calibration ran: mc
 	 * keeps the material's when it was the linear gravel's (README: the calibration) */
-	if (c->cal_sets_gravel && c->cal_gravel >= 0 && (int)c->gravel != c->cal_gravel) {
-		c->g_E = rig->gravel.E_MPa * 1e6;
-		c->g_nu = rig->gravel.nu;
-	}
+	if (c->cal_gravel >= 0 && (int)c->gravel != c->cal_gravel)
+		for (int i = c->ncal_own - 1; i >= 0; i--)
+			*(double *)((char *)c + c->cal_own_off[i]) = c->cal_own_was[i];
 	if (o) {
 		if (o->effects)
 			TRY(set_enabled_list(c, o->effects, "--effects"));

@@ -301,6 +301,7 @@ int tw_fd_build(struct tw_fd *fd, const struct tw_fd_params *p)
 	if (rc >= 0)
 		rc = tw_sp_init(&fd->sp);
 	fd->sp.simplicial = fd->nsup > 0;
+	fd->debug = getenv("TCRIG_TWIN_DEBUG") != NULL;
 	if (rc >= 0)
 		rc = tw_sp_build(&fd->sp, fd->neq, tr.r, tr.c, tr.v, tr.n);
 	if (rc >= 0 && !p->no_factor)
@@ -711,7 +712,7 @@ static int mc_iterate(struct tw_fd *fd, double tol, int max_iter, int *iters, do
 		plastic_load(fd, ep_new, fd->ep, fd->tmp);
 		unb = mean_abs(fd->tmp, fd->neq);
 		*ratio = unb / fmax(app, 1e-300);
-		if (getenv("TCRIG_TWIN_DEBUG"))
+		if (fd->debug)
 			fprintf(stderr, "twin: mc iteration %d: %d zones yield, ratio %.3g, ω %.2f%s\n",
 				it, fd->nyield, *ratio, omega, whole ? ", whole solve" : "");
 		if (unb <= tol * app && !fd->mc_whole) {
@@ -803,7 +804,7 @@ static int mc_solve(struct tw_fd *fd, double tol, int max_iter)
 		if (!ok && h > 1.0 / (1 << MC_MAX_HALVINGS)) {
 			h /= 2;
 			fd->mc_halvings++;
-			if (getenv("TCRIG_TWIN_DEBUG"))
+			if (fd->debug)
 				fprintf(stderr, "twin: mc sub-step %.4f..%.4f did not converge "
 						"(ratio %.3g): halved\n",
 					a, b, ratio);

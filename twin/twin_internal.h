@@ -65,7 +65,11 @@ struct tw_cfg {
 	int ncal;
 	char cal[3][48];
 	int cal_gravel;		/* the gravel model the calibration runs (enum), -1: the model's */
-	int cal_sets_gravel;	/* the calibrated block sets the continuum gravel's E or ν */
+	/* the calibrated block's values that belong to the model the calibration ran (the
+	 * continuum gravel's E, ν): where they are and what they replaced */
+	int ncal_own;
+	size_t cal_own_off[4]; /* offsets in this struct */
+	double cal_own_was[4];
 	char cache_dir[TC_PATH_LEN];
 	int quiet;
 };
@@ -242,6 +246,7 @@ struct tw_fd {
 	double *sup_pen[2], *rhs_hist[2];
 	int sup_hist, *sup_work;
 	int no_forecast; /* 1: without it (the unit test's reference) */
+	int debug;	 /* TCRIG_TWIN_DEBUG was set at the build: mc's iterations to stderr */
 	struct tw_sparse sp;
 	double *u, *rhs, *fg, *tmp;
 	double *eps;		/* per zone: isotropic eigenstrain (strain) */
