@@ -293,6 +293,37 @@ static void print_json(const struct tc_config *cfg, const struct tc_twin_info *i
 	json_decref(o);
 }
 
+/* The fit's worst gauge and worst R against the rows, and how many are within 3 % and 0.02
+ * (what RIG.md's rows can say of a calibration: the lab's gauges scatter by about that). */
+static void print_calibration_verdict(const struct tc_config *cfg, const struct tc_calib_result *res)
+{
+	double worst_a = 0, worst_r = 0;
+	int ka = 0, kr = 0, na = 0, nr = 0;
+
+	for (int i = 0; i < 6; i++) {
+		double e = (res->alpha_model[i] - res->alpha_meas[i]) / res->alpha_meas[i];
+
+		if (!isfinite(e))
+			continue;
+		na += fabs(e) <= 0.03;
+		if (fabs(e) > fabs(worst_a))
+			worst_a = e, ka = i;
+	}
+	for (int k = 0; k < 3; k++) {
+		double e = res->R_model[k] - res->R_meas[k];
+
+		if (!isfinite(e))
+			continue;
+		nr += fabs(e) <= 0.02;
+		if (fabs(e) > fabs(worst_r))
+			worst_r = e, kr = k;
+	}
+	printf("  α within 3 %%: %d of 6 (worst %+.1f %%, 10→%g %s); R within 0.02: %d of 3 "
+	       "(worst %+.3f, 10→%g)\n",
+	       na, 100 * worst_a, cfg->mixture.ref.final_C[ka / 2], ka % 2 ? "3/5" : "1/5", nr,
+	       worst_r, cfg->mixture.ref.final_C[kr]);
+}
+
 static int cmd_calibrate(const struct tc_config *cfg, struct twin_args *a)
 {
 	struct tc_calib_result res;
@@ -325,6 +356,7 @@ static int cmd_calibrate(const struct tc_config *cfg, struct twin_args *a)
 				       res.R_thermal[k]);
 			printf("\n");
 		}
+	print_calibration_verdict(cfg, &res);
 	printf("written to %s\n", path);
 	return 0;
 }

@@ -168,6 +168,48 @@ class TwinCalibrated(TempDirTest):
         self.assertGreater(crust["R"], cal["R"] + 0.01)
 
 
+class TwinCalibrate(TempDirTest):
+    def test_calibrate_fits_the_gravel_modulus_and_writes_it(self):
+        """`tcrig twin --calibrate` on a coarse twin (12.5 mm zones, 120 s heat steps), from a
+        calibrated block set back to RIG.md's 280 MPa: GSL's fit finds the gravel's modulus
+        again (~1100 MPa, as the shipped 1134 at 5 mm), prints the six α and three R against
+        RIG.md's SMA13 rows and how many are within 3 % and 0.02, and writes the value to
+        twin.conf, which the next run reads."""
+        self.edit("twin.conf", "  zone_mm = 5.0;", "  zone_mm = 12.5;")
+        self.edit("twin.conf", "thermal_dt_s = 30.0;", "thermal_dt_s = 120.0;")
+        conf = os.path.join(self.cfgdir, "twin.conf")
+        with open(conf, encoding="utf-8") as f:
+            text, n = re.subn(r"\n    gravel_E_MPa = [0-9.e+-]+;\n", "\n    gravel_E_MPa = 280;\n",
+                              f.read())
+        self.assertEqual(n, 1)
+        with open(conf, "w", encoding="utf-8") as f:
+            f.write(text)
+        p = run(["twin", "--rig", self.rig, "--calibrate"], check=0)
+        m = re.search(r"^  gravel\.E_MPa +([0-9.e+]+) +\[280, 2800\]$", p.stdout, re.M)
+        self.assertIsNotNone(m, p.stdout)
+        E = float(m.group(1))
+        self.assertGreater(E, 1000)
+        self.assertLess(E, 1250)
+        rows = re.findall(r"^  10→(-?\d+) +(1/5|3/5) +([0-9.]+) +([0-9.]+) +([+-][0-9.]+) %",
+                          p.stdout, re.M)
+        self.assertEqual(len(rows), 6, p.stdout)
+        self.assertEqual([(r[0], r[1], r[2]) for r in rows[:2]],
+                         [("0", "1/5", "30.8"), ("0", "3/5", "29.3")])
+        for r in rows:  # the error column is the two α's
+            self.assertAlmostEqual(float(r[4]), 100 * (float(r[3]) / float(r[2]) - 1),
+                                   delta=0.06)
+        self.assertRegex(p.stdout, r"R within 0\.02: 3 of 3")
+        within = sum(abs(float(r[4])) <= 3.0 for r in rows)
+        self.assertRegex(p.stdout, r"α within 3 %%: %d of 6" % within)
+        with open(conf, encoding="utf-8") as f:
+            written = re.search(r"\n    gravel_E_MPa = ([0-9.e+-]+);\n", f.read())
+        self.assertIsNotNone(written)
+        self.assertAlmostEqual(float(written.group(1)), E, delta=0.5)
+        o = json.loads(run(["twin", "--rig", self.rig, "--gravel", "linear", "--final", "0",
+                            "--json"], check=0).stdout)
+        self.assertAlmostEqual(o["R"], 0.12, delta=0.02)
+
+
 class TwinAsTruth(TempDirTest):
     TRUTH = "twin"
 
