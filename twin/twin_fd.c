@@ -577,7 +577,9 @@ static int elastic_solve(struct tw_fd *fd, int max_iter)
 	int it = 0, rc;
 
 	tw_fd_rhs(fd);
-	if (fd->nsup && forecast_liftoff(fd) < 0)
+	/* not in mc's whole solves: their loads move with the plastic strains, not along a
+	 * step's course (the forecast added 21 iterations to the 0 °C program's 765) */
+	if (fd->nsup && !fd->mc && forecast_liftoff(fd) < 0)
 		return -EDOM;
 	for (;;) {
 		it++;
@@ -592,7 +594,7 @@ static int elastic_solve(struct tw_fd *fd, int max_iter)
 				return -EDOM;
 			if (ch && it < max_iter)
 				continue;
-			if (remember_step(fd) < 0)
+			if (!fd->mc && remember_step(fd) < 0)
 				return -ENOMEM;
 		}
 		return it;
