@@ -723,16 +723,216 @@ static __attribute__((target("avx2"))) void pairs_avx2(struct tw_dem *d, int k0,
 	pairs_any(d, k, k1);
 }
 #undef V
+
+/*
+ * The pair loop for AVX-512, eight pairs at a time: the rows of eight particles are read as
+ * four pairs of rows (x, y, z, ·) in 512-bit registers and turned into columns (two unpacks
+ * and a two-table permutation per three columns), the radii gathered, and the eight records
+ * (a cache line each) written back as rows by an 8 × 8 transpose. The arithmetic is
+ * pair_loop's, operation by operation and without fused multiply-adds (the file is compiled
+ * as ISO C, which does not contract, and none is written here), the lane selects masks where
+ * pairs_avx2 has blends: the same bits. The rest of a range (fewer than eight pairs) goes
+ * through pairs_avx2.
+ */
+#define Z __m512d
+
+static inline __attribute__((always_inline, target("avx512f"))) void
+columns3_8(const double *p, const int *id, Z *cx, Z *cy, Z *cz)
+{
+	const __m512i lo = _mm512_set_epi64(13, 12, 5, 4, 9, 8, 1, 0);
+	const __m512i hi = _mm512_set_epi64(15, 14, 7, 6, 11, 10, 3, 2);
+	Z z0 = _mm512_insertf64x4(_mm512_castpd256_pd512(_mm256_loadu_pd(p + 3 * id[0])),
+				  _mm256_loadu_pd(p + 3 * id[4]), 1);
+	Z z1 = _mm512_insertf64x4(_mm512_castpd256_pd512(_mm256_loadu_pd(p + 3 * id[1])),
+				  _mm256_loadu_pd(p + 3 * id[5]), 1);
+	Z z2 = _mm512_insertf64x4(_mm512_castpd256_pd512(_mm256_loadu_pd(p + 3 * id[2])),
+				  _mm256_loadu_pd(p + 3 * id[6]), 1);
+	Z z3 = _mm512_insertf64x4(_mm512_castpd256_pd512(_mm256_loadu_pd(p + 3 * id[3])),
+				  _mm256_loadu_pd(p + 3 * id[7]), 1);
+	/* t0: x0 x1 z0 z1 x4 x5 z4 z5, t1: y0 y1 · · y4 y5 · ·, t2 and t3 the same of 2 3 6 7 */
+	Z t0 = _mm512_unpacklo_pd(z0, z1), t1 = _mm512_unpackhi_pd(z0, z1);
+	Z t2 = _mm512_unpacklo_pd(z2, z3), t3 = _mm512_unpackhi_pd(z2, z3);
+
+	*cx = _mm512_permutex2var_pd(t0, lo, t2);
+	*cy = _mm512_permutex2var_pd(t1, lo, t3);
+	*cz = _mm512_permutex2var_pd(t0, hi, t2);
+}
+
+/* Rows of the eight columns c[0..7], stored at o, o + 8, ..., o + 56 (aligned). */
+static inline __attribute__((always_inline, target("avx512f"))) void rows8(double *o, const Z *c)
+{
+	const __m512i lo = _mm512_set_epi64(13, 12, 5, 4, 9, 8, 1, 0);
+	const __m512i hi = _mm512_set_epi64(15, 14, 7, 6, 11, 10, 3, 2);
+	Z u[8], a[4], b[4];
+
+	for (int q = 0; q < 4; q++) {
+		u[2 * q] = _mm512_unpacklo_pd(c[2 * q], c[2 * q + 1]);
+		u[2 * q + 1] = _mm512_unpackhi_pd(c[2 * q], c[2 * q + 1]);
+	}
+	/* a[0]: rows 0 and 4 of columns 0-3, a[1]: rows 2 and 6, a[2]: 1 and 5, a[3]: 3 and 7;
+	 * b the same of columns 4-7 */
+	a[0] = _mm512_permutex2var_pd(u[0], lo, u[2]);
+	a[1] = _mm512_permutex2var_pd(u[0], hi, u[2]);
+	a[2] = _mm512_permutex2var_pd(u[1], lo, u[3]);
+	a[3] = _mm512_permutex2var_pd(u[1], hi, u[3]);
+	b[0] = _mm512_permutex2var_pd(u[4], lo, u[6]);
+	b[1] = _mm512_permutex2var_pd(u[4], hi, u[6]);
+	b[2] = _mm512_permutex2var_pd(u[5], lo, u[7]);
+	b[3] = _mm512_permutex2var_pd(u[5], hi, u[7]);
+	_mm512_store_pd(o, _mm512_shuffle_f64x2(a[0], b[0], 0x44));
+	_mm512_store_pd(o + 32, _mm512_shuffle_f64x2(a[0], b[0], 0xee));
+	_mm512_store_pd(o + 16, _mm512_shuffle_f64x2(a[1], b[1], 0x44));
+	_mm512_store_pd(o + 48, _mm512_shuffle_f64x2(a[1], b[1], 0xee));
+	_mm512_store_pd(o + 8, _mm512_shuffle_f64x2(a[2], b[2], 0x44));
+	_mm512_store_pd(o + 40, _mm512_shuffle_f64x2(a[2], b[2], 0xee));
+	_mm512_store_pd(o + 24, _mm512_shuffle_f64x2(a[3], b[3], 0x44));
+	_mm512_store_pd(o + 56, _mm512_shuffle_f64x2(a[3], b[3], 0xee));
+}
+
+static __attribute__((target("avx512f"))) void pairs_avx512(struct tw_dem *d, int k0, int k1)
+{
+	const double *x = d->x, *v = d->v, *w = d->w, *r = d->r, *knl = d->nb_kn;
+	const int *pi = d->nb_i, *pj = d->nb_j;
+	double *fta = d->nb_ft, *ftb = fta + d->nb_n, *ftc = ftb + d->nb_n, *out = d->nb_out;
+	const Z dt = _mm512_set1_pd(d->dt), kr = _mm512_set1_pd(1.0 / d->kn_ks),
+		mu = _mm512_set1_pd(d->mu), one = _mm512_set1_pd(1.0);
+	int k = k0;
+
+	for (; k + 8 <= k1; k += 8) {
+		const int *ii = pi + k, *jj = pj + k;
+		Z xi, yi, zi, xj, yj, zj, vix, viy, viz, vjx, vjy, vjz, wix, wiy, wiz, wjx, wjy,
+		    wjz;
+		Z ri, rj, rs, dx, dy, dz, d2, inv, dist, nx, ny, nz, kn, ks, fn, vcx, vcy, vcz, vn;
+		Z ft0, ft1, ft2, fdot, ftm, lim, fo, c[8];
+		__mmask8 on, sl;
+
+		columns3_8(x, ii, &xi, &yi, &zi);
+		columns3_8(x, jj, &xj, &yj, &zj);
+		ri = _mm512_i32gather_pd(_mm256_loadu_si256((const __m256i *)ii), r, 8);
+		rj = _mm512_i32gather_pd(_mm256_loadu_si256((const __m256i *)jj), r, 8);
+		rs = _mm512_add_pd(ri, rj);
+		dx = _mm512_sub_pd(xj, xi);
+		dy = _mm512_sub_pd(yj, yi);
+		dz = _mm512_sub_pd(zj, zi);
+		d2 = _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(dx, dx), _mm512_mul_pd(dy, dy)),
+				   _mm512_mul_pd(dz, dz));
+		on = _mm512_cmp_pd_mask(d2, _mm512_mul_pd(rs, rs), _CMP_NGE_UQ); /* !(d2 >= rs²) */
+		inv = _mm512_div_pd(one, _mm512_sqrt_pd(d2));
+		dist = _mm512_mul_pd(d2, inv);
+		nx = _mm512_mul_pd(dx, inv);
+		ny = _mm512_mul_pd(dy, inv);
+		nz = _mm512_mul_pd(dz, inv);
+		kn = _mm512_loadu_pd(knl + k);
+		ks = _mm512_mul_pd(kn, kr);
+		fn = _mm512_mul_pd(kn, _mm512_sub_pd(rs, dist));
+		columns3_8(v, ii, &vix, &viy, &viz);
+		columns3_8(v, jj, &vjx, &vjy, &vjz);
+		columns3_8(w, ii, &wix, &wiy, &wiz);
+		columns3_8(w, jj, &wjx, &wjy, &wjz);
+#define CROSS(a, b, c, e) _mm512_sub_pd(_mm512_mul_pd(a, b), _mm512_mul_pd(c, e))
+		vcx = _mm512_sub_pd(_mm512_sub_pd(_mm512_sub_pd(vjx, vix),
+						  _mm512_mul_pd(rj, CROSS(wjy, nz, wjz, ny))),
+				    _mm512_mul_pd(ri, CROSS(wiy, nz, wiz, ny)));
+		vcy = _mm512_sub_pd(_mm512_sub_pd(_mm512_sub_pd(vjy, viy),
+						  _mm512_mul_pd(rj, CROSS(wjz, nx, wjx, nz))),
+				    _mm512_mul_pd(ri, CROSS(wiz, nx, wix, nz)));
+		vcz = _mm512_sub_pd(_mm512_sub_pd(_mm512_sub_pd(vjz, viz),
+						  _mm512_mul_pd(rj, CROSS(wjx, ny, wjy, nx))),
+				    _mm512_mul_pd(ri, CROSS(wix, ny, wiy, nx)));
+		vn = _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(vcx, nx), _mm512_mul_pd(vcy, ny)),
+				   _mm512_mul_pd(vcz, nz));
+		vcx = _mm512_sub_pd(vcx, _mm512_mul_pd(vn, nx));
+		vcy = _mm512_sub_pd(vcy, _mm512_mul_pd(vn, ny));
+		vcz = _mm512_sub_pd(vcz, _mm512_mul_pd(vn, nz));
+		ft0 = _mm512_loadu_pd(fta + k);
+		ft1 = _mm512_loadu_pd(ftb + k);
+		ft2 = _mm512_loadu_pd(ftc + k);
+		fdot = _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(ft0, nx), _mm512_mul_pd(ft1, ny)),
+				     _mm512_mul_pd(ft2, nz));
+		ft0 = _mm512_sub_pd(ft0, _mm512_add_pd(_mm512_mul_pd(fdot, nx),
+						       _mm512_mul_pd(_mm512_mul_pd(ks, vcx), dt)));
+		ft1 = _mm512_sub_pd(ft1, _mm512_add_pd(_mm512_mul_pd(fdot, ny),
+						       _mm512_mul_pd(_mm512_mul_pd(ks, vcy), dt)));
+		ft2 = _mm512_sub_pd(ft2, _mm512_add_pd(_mm512_mul_pd(fdot, nz),
+						       _mm512_mul_pd(_mm512_mul_pd(ks, vcz), dt)));
+		ftm = _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(ft0, ft0), _mm512_mul_pd(ft1, ft1)),
+				    _mm512_mul_pd(ft2, ft2));
+		lim = _mm512_mul_pd(mu, fn);
+		/* the lanes in contact that slip are scaled (the others keep ft, as ft · 1) */
+		sl = _mm512_mask_cmp_pd_mask(on, ftm, _mm512_mul_pd(lim, lim), _CMP_GT_OQ);
+		if (sl) {
+			const Z slip = _mm512_div_pd(lim, _mm512_sqrt_pd(ftm));
+			ft0 = _mm512_mask_mul_pd(ft0, sl, ft0, slip);
+			ft1 = _mm512_mask_mul_pd(ft1, sl, ft1, slip);
+			ft2 = _mm512_mask_mul_pd(ft2, sl, ft2, slip);
+		}
+		ft0 = _mm512_maskz_mov_pd(on, ft0);
+		ft1 = _mm512_maskz_mov_pd(on, ft1);
+		ft2 = _mm512_maskz_mov_pd(on, ft2);
+		fo = _mm512_maskz_mov_pd(on, fn);
+		_mm512_storeu_pd(fta + k, ft0);
+		_mm512_storeu_pd(ftb + k, ft1);
+		_mm512_storeu_pd(ftc + k, ft2);
+		c[0] = _mm512_add_pd(_mm512_mul_pd(fo, nx), ft0);
+		c[1] = _mm512_add_pd(_mm512_mul_pd(fo, ny), ft1);
+		c[2] = _mm512_add_pd(_mm512_mul_pd(fo, nz), ft2);
+		c[3] = CROSS(ny, ft2, nz, ft1);
+		c[4] = CROSS(nz, ft0, nx, ft2);
+		c[5] = CROSS(nx, ft1, ny, ft0);
+		c[6] = fo;
+		c[7] = _mm512_maskz_mov_pd(on, one);
+		rows8(out + 8 * (size_t)k, c);
+#undef CROSS
+	}
+	pairs_avx2(d, k, k1);
+}
+#undef Z
 #endif
 
-static void (*pick_pairs(void))(struct tw_dem *, int, int)
+/* The pair loops by name, widest first; a CPU that lacks one's instructions skips it. */
+static const struct pair_path {
+	const char *name;
+	void (*fn)(struct tw_dem *d, int k0, int k1);
+	const char *needs; /* what __builtin_cpu_supports must say, or NULL */
+} pair_paths[] = {
+#if defined(__x86_64__) && defined(__GNUC__)
+	{"avx512", pairs_avx512, "avx512f"},
+	{"avx2", pairs_avx2, "avx2"},
+#endif
+	{"generic", pairs_any, NULL},
+};
+
+static int path_runs_here(const struct pair_path *p)
 {
 #if defined(__x86_64__) && defined(__GNUC__)
 	__builtin_cpu_init();
-	if (__builtin_cpu_supports("avx2"))
-		return pairs_avx2;
+	if (p->needs && !strcmp(p->needs, "avx512f"))
+		return __builtin_cpu_supports("avx512f");
+	if (p->needs && !strcmp(p->needs, "avx2"))
+		return __builtin_cpu_supports("avx2");
 #endif
+	return p->needs == NULL;
+}
+
+static void (*pick_pairs(void))(struct tw_dem *, int, int)
+{
+	for (size_t k = 0; k < sizeof(pair_paths) / sizeof(pair_paths[0]); k++)
+		if (path_runs_here(&pair_paths[k]))
+			return pair_paths[k].fn;
 	return pairs_any;
+}
+
+int tw_dem_set_path(struct tw_dem *d, const char *name)
+{
+	for (size_t k = 0; k < sizeof(pair_paths) / sizeof(pair_paths[0]); k++)
+		if (!strcmp(pair_paths[k].name, name)) {
+			if (!path_runs_here(&pair_paths[k]))
+				return tc_err(-ENOTSUP, "twin: this CPU cannot run the DEM "
+							"kernel's %s path", name);
+			d->pairs = pair_paths[k].fn;
+			return 0;
+		}
+	return tc_err(-EINVAL, "twin: no DEM kernel path '%s' (avx512, avx2, generic)", name);
 }
 
 /* A particle's contacts with the walls of `walls` (a bit each: those it presses on and those
@@ -927,7 +1127,7 @@ static __attribute__((target("avx2"))) void particles_avx2(struct tw_dem *d, int
 static void particles(struct tw_dem *d, int i0, int i1, struct tw_wall_log *wl)
 {
 #if defined(__x86_64__) && defined(__GNUC__)
-	if (d->pairs == pairs_avx2) {
+	if (d->pairs != pairs_any) {
 		particles_avx2(d, i0, i1, wl);
 		return;
 	}

@@ -360,6 +360,9 @@ double tw_dem_step(struct tw_dem *d);
 double tw_dem_kinetic(const struct tw_dem *d);
 /* Cycles until the ratio is below tol (at least min cycles) or max cycles; returns cycles. */
 long tw_dem_cycle(struct tw_dem *d, double tol, long min_cycles, long max_cycles);
+/* The kernel's vector path by name ("avx512", "avx2", "generic"; the widest the CPU runs is
+ * taken by default): all give the same bits. -ENOTSUP where the CPU lacks its instructions. */
+int tw_dem_set_path(struct tw_dem *d, const char *name);
 /* Contact stiffnesses of a pair (or a particle and a wall: r2 = 0). */
 void tw_dem_contact_k(const struct tw_dem *d, double r1, double r2, double *kn, double *ks);
 

@@ -17,6 +17,7 @@
 
 #include <gsl/gsl_rng.h>
 #include <time.h>
+#include <string.h>
 
 #include "../../twin/twin_internal.h"
 
@@ -181,8 +182,10 @@ static void neighbour_list_finds_every_pair(void **state)
 }
 
 /* A box of 13 × 13 × `layers` spheres pressed together, shaken, with friction, gravity and
- * walls: `steps` steps on `threads` threads, `pause_us` microseconds apart. */
-static void shaken_box(struct tw_dem *d, int threads, int layers, int steps, int pause_us)
+ * walls: `steps` steps on `threads` threads, `pause_us` microseconds apart, by the kernel's
+ * vector path `path` (NULL: the widest the CPU runs). */
+static void shaken_box_by(struct tw_dem *d, int threads, int layers, int steps, int pause_us,
+			  const char *path)
 {
 	gsl_rng *rng = gsl_rng_alloc(gsl_rng_mt19937);
 	const int m = 13, n = m * m * layers;
@@ -190,6 +193,8 @@ static void shaken_box(struct tw_dem *d, int threads, int layers, int steps, int
 	const struct timespec pause = {0, 1000L * pause_us};
 
 	assert_int_equal(tw_dem_alloc(d, n, threads), 0);
+	if (path)
+		assert_int_equal(tw_dem_set_path(d, path), 0);
 	for (int i = 0; i < n; i++) {
 		d->r[i] = 0.52 * a * (1 + 0.1 * gsl_rng_uniform(rng));
 		d->x[3 * i] = (i % m + 0.5) * a;
@@ -217,6 +222,11 @@ static void shaken_box(struct tw_dem *d, int threads, int layers, int steps, int
 			nanosleep(&pause, NULL);
 	}
 	gsl_rng_free(rng);
+}
+
+static void shaken_box(struct tw_dem *d, int threads, int layers, int steps, int pause_us)
+{
+	shaken_box_by(d, threads, layers, steps, pause_us, NULL);
 }
 
 /* Everything a step leaves, and the neighbour list it made, the same bit for bit in a and b. */
@@ -274,6 +284,39 @@ static void two_threads_wake_for_each_step_with_the_same_bits(void **state)
 	tw_dem_free(&b);
 }
 
+/* Each vector path this CPU runs (AVX-512, AVX2, the generic loop GCC vectorises) gives the
+ * generic path's bits, on two threads; one it cannot run is refused by name. */
+static void every_vector_path_gives_the_same_bits(void **state)
+{
+	const char *paths[] = {"avx512", "avx2"};
+	struct tw_dem a, b;
+	int ran = 0;
+
+	(void)state;
+	shaken_box_by(&a, 2, 14, 100, 0, "generic");
+	assert_true(a.rebuilds > 1 && a.ncontacts > a.n);
+	for (int p = 0; p < 2; p++) {
+		assert_int_equal(tw_dem_alloc(&b, 8, 1), 0);
+		int rc = tw_dem_set_path(&b, paths[p]);
+		tw_dem_free(&b);
+		if (rc == -ENOTSUP) {
+			assert_non_null(strstr(tc_err_msg(), paths[p]));
+			continue;
+		}
+		assert_int_equal(rc, 0);
+		shaken_box_by(&b, 2, 14, 100, 0, paths[p]);
+		assert_same_bits(&a, &b);
+		tw_dem_free(&b);
+		ran++;
+	}
+	assert_int_equal(tw_dem_alloc(&b, 8, 1), 0);
+	assert_int_equal(tw_dem_set_path(&b, "sse9"), -EINVAL);
+	assert_non_null(strstr(tc_err_msg(), "sse9"));
+	tw_dem_free(&b);
+	print_message("vector paths beside the generic one: %d\n", ran);
+	tw_dem_free(&a);
+}
+
 int main(void)
 {
 	const struct CMUnitTest tests[] = {
@@ -283,6 +326,7 @@ int main(void)
 		cmocka_unit_test(neighbour_list_finds_every_pair),
 		cmocka_unit_test(two_threads_give_the_same_bits_as_one),
 		cmocka_unit_test(two_threads_wake_for_each_step_with_the_same_bits),
+		cmocka_unit_test(every_vector_path_gives_the_same_bits),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
 }
