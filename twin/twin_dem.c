@@ -157,20 +157,43 @@ void tw_dem_masses(struct tw_dem *d, double density, int scale_inertia)
  * caller's rows reach, which the caller moves once both parts' pairs are in. The split evens
  * the two parts' work by a cost model (relative costs measured with perf on the bench's
  * packing: a pair's contact, a particle's sum and update, the wall contacts of one that held
- * some at the list's build); it moves no figure, only which thread computes it.
+ * some at the list's build), each thread's scaled by how long its part took per unit of cost
+ * since the last split (update_split_bias); it moves no figure, only which thread computes it.
  */
 #define TW_COST_PAIR	 1.0
 #define TW_COST_PARTICLE 2.9
 #define TW_COST_WALL	 4.1
 
+/* The measured ratio of the two parts' times per unit of cost since the last split (the
+ * band the first thread moves costs it more than the model says: those particles' pairs from
+ * the second's rows are in the other core's cache), folded into the bias the next split
+ * takes, half old, half new, within [0.7, 1.4]. A few steps (or none) leave it as it was. */
+static void update_split_bias(struct tw_dem *d)
+{
+	double b = d->split_bias > 0 ? d->split_bias : 1.0, m;
+
+	if (d->part_steps >= 20 && d->part_cost[0] > 0 && d->part_cost[1] > 0 &&
+	    d->part_time[0] > 0 && d->part_time[1] > 0) {
+		m = (d->part_time[0] / d->part_cost[0]) / (d->part_time[1] / d->part_cost[1]);
+		b = 0.5 * b + 0.5 * m;
+		b = b < 0.7 ? 0.7 : b > 1.4 ? 1.4 : b;
+	}
+	d->split_bias = b;
+	d->part_time[0] = d->part_time[1] = 0;
+	d->part_steps = 0;
+}
+
 static void choose_split(struct tw_dem *d)
 {
 	const int n = d->n, nb = (n + TW_BLK - 1) / TW_BLK;
 	double *P = malloc(2 * ((size_t)nb + 1) * sizeof(double)), *Q = P ? P + nb + 1 : NULL;
-	double best = INFINITY;
+	double best = INFINITY, bias;
 	int reach = 0;
 
+	update_split_bias(d);
+	bias = d->split_bias;
 	d->split = d->band_end = n;
+	d->part_cost[0] = d->part_cost[1] = 0;
 	if (!P || nb < 2) {
 		free(P);
 		return;
@@ -197,10 +220,11 @@ static void choose_split(struct tw_dem *d)
 		eb = reach > sb * TW_BLK ? (reach + TW_BLK - 1) / TW_BLK : sb;
 		first = P[sb] + Q[eb];
 		second = P[nb] - P[sb] + Q[nb] - Q[eb];
-		if ((first > second ? first : second) < best) {
-			best = first > second ? first : second;
+		if ((bias * first > second ? bias * first : second) < best) {
+			best = bias * first > second ? bias * first : second;
 			d->split = sb * TW_BLK;
 			d->band_end = eb * TW_BLK < n ? eb * TW_BLK : n;
+			d->part_cost[0] = first, d->part_cost[1] = second;
 		}
 	}
 	free(P);
@@ -1122,11 +1146,23 @@ static __attribute__((target("avx2"))) void particles_avx2(struct tw_dem *d, int
 {
 	particles_body(d, i0, i1, wl);
 }
+
+/* The same for AVX-512 (its 32 vector registers: fewer spills; the vectors are still four
+ * doubles), chosen with the AVX-512 pair loop. */
+static __attribute__((target("avx512f,avx512vl,avx512dq"))) void
+particles_avx512(struct tw_dem *d, int i0, int i1, struct tw_wall_log *wl)
+{
+	particles_body(d, i0, i1, wl);
+}
 #endif
 
 static void particles(struct tw_dem *d, int i0, int i1, struct tw_wall_log *wl)
 {
 #if defined(__x86_64__) && defined(__GNUC__)
+	if (d->pairs == pairs_avx512) {
+		particles_avx512(d, i0, i1, wl);
+		return;
+	}
 	if (d->pairs != pairs_any) {
 		particles_avx2(d, i0, i1, wl);
 		return;
@@ -1146,18 +1182,22 @@ static void particles(struct tw_dem *d, int i0, int i1, struct tw_wall_log *wl)
  * spins a while (when the parts are balanced they end within microseconds of each other) and
  * then sleeps on the counter (a futex), which a poster wakes only when someone sleeps on it:
  * a step costs no system call when both threads keep their cores. How long it spins adapts,
- * as an adaptive mutex does: halved each time the spin ended in a sleep (other work holds a
- * core: spinning takes the time the other thread needs), grown back by a quarter each time it
- * did not.
+ * as an adaptive mutex does: grown by a quarter each time the spin caught the post; when it
+ * ended in a sleep, halved if the sleep was long (other work holds a core: spinning takes the
+ * time the other thread needs; or the caller was away between steps) and doubled if the post
+ * came soon (under a millisecond: a wake costs 70-600 µs here, a VM's idle core woken, and
+ * halving then, as before, shrank the spin for good: the worker slept at every step).
  */
 struct handoff {
 	_Alignas(64) atomic_uint seq;
 	atomic_int sleeping;
-	int spins; /* the waiter's (one thread waits on each counter) */
+	int spins;     /* the waiter's (one thread waits on each counter) */
+	double work_s; /* done: the wall time the worker's part took */
 };
 
-#define TW_SPINS     4000 /* at most, pauses before a waiter sleeps (11 ns each here: 44 µs) */
+#define TW_SPINS     20000 /* at most, pauses before a waiter sleeps (12 ns each here: 240 µs) */
 #define TW_SPINS_MIN 64	  /* at least */
+#define TW_SLEEP_SHORT 1e-3 /* s: a sleep shorter than this was a wait worth spinning through */
 
 static inline void cpu_relax(void)
 {
@@ -1180,6 +1220,7 @@ static void handoff_post(struct handoff *h)
 static unsigned handoff_wait(struct handoff *h, unsigned seen)
 {
 	unsigned s;
+	double t0;
 
 	for (int k = 0; k < h->spins; k++) {
 		s = atomic_load_explicit(&h->seq, memory_order_acquire);
@@ -1190,8 +1231,8 @@ static unsigned handoff_wait(struct handoff *h, unsigned seen)
 		}
 		cpu_relax();
 	}
-	h->spins = h->spins / 2 > TW_SPINS_MIN ? h->spins / 2 : TW_SPINS_MIN;
 	atomic_store(&h->sleeping, 1);
+	t0 = tc_wall_now();
 	while ((s = atomic_load(&h->seq)) == seen) {
 #ifdef __linux__
 		syscall(SYS_futex, (void *)&h->seq, FUTEX_WAIT_PRIVATE, seen, NULL, NULL, 0);
@@ -1200,6 +1241,13 @@ static unsigned handoff_wait(struct handoff *h, unsigned seen)
 #endif
 	}
 	atomic_store(&h->sleeping, 0);
+	t0 = tc_wall_now() - t0;
+	/* woken soon: spinning longer would have caught it (doubled); a long wait (the other
+	 * thread lost its core, or the caller was away between steps): give the core up sooner */
+	if (t0 < TW_SLEEP_SHORT)
+		h->spins = 2 * h->spins < TW_SPINS ? 2 * h->spins : TW_SPINS;
+	else
+		h->spins = h->spins / 2 > TW_SPINS_MIN ? h->spins / 2 : TW_SPINS_MIN;
 	return s;
 }
 
@@ -1251,9 +1299,12 @@ static void step_second(struct tw_dem *d, struct pool *p)
 {
 	struct tw_wall_log wl;
 
+	const double t0 = tc_wall_now();
+
 	wall_log_at(d, &wl, d->band_end);
 	sweep(d, d->split, d->n, d->band_end, &wl, &p->band);
 	d->wlog[2] = wl;
+	p->done.work_s = tc_wall_now() - t0;
 }
 
 static void rows_job(struct tw_dem *d, struct rows *rw);
@@ -1341,14 +1392,20 @@ double tw_dem_step(struct tw_dem *d)
 	p = d->pool;
 	if (p) {
 		struct tw_wall_log w0, w1;
+		double t = tc_wall_now();
 
 		pool_post(p, JOB_STEP);
 		wall_log_at(d, &w0, 0);
 		wall_log_at(d, &w1, d->split);
 		sweep(d, 0, d->split, 0, &w0, NULL);
+		d->part_time[0] += tc_wall_now() - t; /* this part's time, not its waits */
 		p->band_seen = handoff_wait(&p->band, p->band_seen);
+		t = tc_wall_now();
 		particles(d, d->split, d->band_end, &w1);
+		d->part_time[0] += tc_wall_now() - t;
 		pool_wait_done(p);
+		d->part_time[1] += p->done.work_s;
+		d->part_steps++;
 		d->wlog[0] = w0;
 		d->wlog[1] = w1;
 	} else {

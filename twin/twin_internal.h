@@ -339,6 +339,11 @@ struct tw_dem {
 	double *wall_fn;
 	int split, band_end;	/* two threads: the second part's first particle; the first
 				 * part's rows reach the second's particles up to band_end */
+	double split_bias;	/* the first part's time per unit of modelled cost over the
+				 * second's, as measured (0: not yet, taken as 1) */
+	double part_cost[2];	/* the two parts' modelled costs at this split */
+	double part_time[2];	/* and their measured wall times since the list was made */
+	int part_steps;
 	/* threads */
 	int nthreads;
 	void *pool;
