@@ -22,6 +22,7 @@
 #include "twin_internal.h"
 
 #include <sched.h>
+#include <sys/resource.h>
 #ifdef __linux__
 #include <linux/futex.h>
 #include <sys/syscall.h>
@@ -1186,17 +1187,22 @@ static void particles(struct tw_dem *d, int i0, int i1, struct tw_wall_log *wl)
  * ended in a sleep, halved if the sleep was long (other work holds a core: spinning takes the
  * time the other thread needs; or the caller was away between steps) and doubled if the post
  * came soon (under a millisecond: a wake costs 70-600 µs here, a VM's idle core woken, and
- * halving then, as before, shrank the spin for good: the worker slept at every step).
+ * halving then, as before, shrank the spin for good: the worker slept at every step). While
+ * the waiter is being preempted (other programs want the cores) it spins less and halves on
+ * every sleep, as before.
  */
 struct handoff {
 	_Alignas(64) atomic_uint seq;
 	atomic_int sleeping;
 	int spins;     /* the waiter's (one thread waits on each counter) */
 	double work_s; /* done: the wall time the worker's part took */
+	int waits, loaded; /* the waiter's: its waits; whether others took its core lately */
+	long ivcsw;	   /* its involuntary context switches at the last look */
 };
 
-#define TW_SPINS     20000 /* at most, pauses before a waiter sleeps (12 ns each here: 240 µs) */
-#define TW_SPINS_MIN 64	  /* at least */
+#define TW_SPINS	    20000 /* at most, pauses before a waiter sleeps (12 ns each: 240 µs) */
+#define TW_SPINS_LOADED 4000  /* at most while other work takes the cores (48 µs) */
+#define TW_SPINS_MIN	    64	  /* at least */
 #define TW_SLEEP_SHORT 1e-3 /* s: a sleep shorter than this was a wait worth spinning through */
 
 static inline void cpu_relax(void)
@@ -1216,17 +1222,34 @@ static void handoff_post(struct handoff *h)
 	}
 }
 
+/* Every 32 waits, whether the waiting thread was preempted twice or more since the last look
+ * (other work wants the cores: spinning then holds a core another program could use, and
+ * the thread waited for may be the one preempted). */
+static void handoff_look_at_load(struct handoff *h)
+{
+#ifdef RUSAGE_THREAD
+	struct rusage ru;
+
+	if (++h->waits % 32 == 0 && getrusage(RUSAGE_THREAD, &ru) == 0) {
+		h->loaded = ru.ru_nivcsw - h->ivcsw >= 2;
+		h->ivcsw = ru.ru_nivcsw;
+	}
+#endif
+}
+
 /* Waits until the counter has moved from `seen`; returns its new value. */
 static unsigned handoff_wait(struct handoff *h, unsigned seen)
 {
+	const int most = h->loaded ? TW_SPINS_LOADED : TW_SPINS;
 	unsigned s;
 	double t0;
 
+	handoff_look_at_load(h);
 	for (int k = 0; k < h->spins; k++) {
 		s = atomic_load_explicit(&h->seq, memory_order_acquire);
 		if (s != seen) {
 			h->spins += h->spins / 4 + 1;
-			h->spins = h->spins < TW_SPINS ? h->spins : TW_SPINS;
+			h->spins = h->spins < most ? h->spins : most;
 			return s;
 		}
 		cpu_relax();
@@ -1244,8 +1267,8 @@ static unsigned handoff_wait(struct handoff *h, unsigned seen)
 	t0 = tc_wall_now() - t0;
 	/* woken soon: spinning longer would have caught it (doubled); a long wait (the other
 	 * thread lost its core, or the caller was away between steps): give the core up sooner */
-	if (t0 < TW_SLEEP_SHORT)
-		h->spins = 2 * h->spins < TW_SPINS ? 2 * h->spins : TW_SPINS;
+	if (t0 < TW_SLEEP_SHORT && !h->loaded)
+		h->spins = 2 * h->spins < most ? 2 * h->spins : most;
 	else
 		h->spins = h->spins / 2 > TW_SPINS_MIN ? h->spins / 2 : TW_SPINS_MIN;
 	return s;
