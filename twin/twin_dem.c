@@ -968,12 +968,17 @@ static unsigned char wall_forces(const struct tw_dem *d, int i, unsigned walls, 
 				 double *ti, const double *vi, const double *wi, const double *xi,
 				 struct tw_wall_log *wl)
 {
-	double ri = d->r[i];
+	const double ri = d->r[i], dt = d->dt, kn = d->wall_kn[2 * i], ks = d->wall_kn[2 * i + 1];
+	/* the particle's force and torque, its velocities, in registers (the same operations
+	 * in the same order as through memory, without the stores and reloads between) */
+	double F0 = fi[0], F1 = fi[1], F2 = fi[2], T0 = ti[0], T1 = ti[1], T2 = ti[2];
+	const double v0 = vi[0], v1 = vi[1], v2 = vi[2], w0 = wi[0], w1 = wi[1], w2 = wi[2];
 	unsigned char held = 0, was = d->wall_hist[i];
 
 	for (; walls; walls &= walls - 1) {
-		int k = __builtin_ctz(walls), ax = k >> 1, hi = k & 1;
-		double pen, kn, ks, *ft, nrm = hi ? -1.0 : 1.0, vt[3], fn, ftm, lim;
+		const int k = __builtin_ctz(walls), ax = k >> 1, hi = k & 1;
+		const double nrm = hi ? -1.0 : 1.0;
+		double pen, *ft, fn, ftm, lim, rc0, rc1, rc2, wv0, wv1, wv2, t0, t1, t2, f0, f1, f2;
 
 		if (!d->wall_on[k])
 			continue;
@@ -985,37 +990,43 @@ static unsigned char wall_forces(const struct tw_dem *d, int i, unsigned walls, 
 			continue;
 		}
 		held |= (unsigned char)(1u << k);
-		kn = d->wall_kn[2 * i], ks = d->wall_kn[2 * i + 1]; /* at the list's build */
-		fn = kn * pen;
-		fi[ax] += nrm * fn;
+		fn = kn * pen; /* kn, ks: at the list's build */
+		F0 = ax == 0 ? F0 + nrm * fn : F0;
+		F1 = ax == 1 ? F1 + nrm * fn : F1;
+		F2 = ax == 2 ? F2 + nrm * fn : F2;
 		wl->k[wl->n] = k;
 		wl->fn[wl->n++] = fn;
-		/* contact point velocity: the point is at centre - nrm ri e_ax */
-		{
-			double rc[3] = {0, 0, 0}, wv[3];
-			rc[ax] = -nrm * ri;
-			wv[0] = wi[1] * rc[2] - wi[2] * rc[1];
-			wv[1] = wi[2] * rc[0] - wi[0] * rc[2];
-			wv[2] = wi[0] * rc[1] - wi[1] * rc[0];
-			for (int c = 0; c < 3; c++)
-				vt[c] = vi[c] + wv[c];
-			vt[ax] = 0;
-			ft[ax] = 0;
-			for (int c = 0; c < 3; c++)
-				ft[c] -= ks * vt[c] * d->dt;
-			ftm = ft[0] * ft[0] + ft[1] * ft[1] + ft[2] * ft[2];
-			lim = d->mu_wall * fn;
-			if (ftm > lim * lim) {
-				double s = lim / sqrt(ftm);
-				ft[0] *= s, ft[1] *= s, ft[2] *= s;
-			}
-			for (int c = 0; c < 3; c++)
-				fi[c] += ft[c];
-			ti[0] += rc[1] * ft[2] - rc[2] * ft[1];
-			ti[1] += rc[2] * ft[0] - rc[0] * ft[2];
-			ti[2] += rc[0] * ft[1] - rc[1] * ft[0];
+		/* contact point velocity: the point is at centre - nrm ri e_ax (rc) */
+		rc0 = ax == 0 ? -nrm * ri : 0.0;
+		rc1 = ax == 1 ? -nrm * ri : 0.0;
+		rc2 = ax == 2 ? -nrm * ri : 0.0;
+		wv0 = w1 * rc2 - w2 * rc1;
+		wv1 = w2 * rc0 - w0 * rc2;
+		wv2 = w0 * rc1 - w1 * rc0;
+		/* tangential: the axis's component of the velocity and the spring are 0 */
+		t0 = ax == 0 ? 0.0 : v0 + wv0;
+		t1 = ax == 1 ? 0.0 : v1 + wv1;
+		t2 = ax == 2 ? 0.0 : v2 + wv2;
+		f0 = ax == 0 ? 0.0 : ft[0];
+		f1 = ax == 1 ? 0.0 : ft[1];
+		f2 = ax == 2 ? 0.0 : ft[2];
+		f0 -= ks * t0 * dt;
+		f1 -= ks * t1 * dt;
+		f2 -= ks * t2 * dt;
+		ftm = f0 * f0 + f1 * f1 + f2 * f2;
+		lim = d->mu_wall * fn;
+		if (ftm > lim * lim) {
+			double sc = lim / sqrt(ftm);
+			f0 *= sc, f1 *= sc, f2 *= sc;
 		}
+		ft[0] = f0, ft[1] = f1, ft[2] = f2;
+		F0 += f0, F1 += f1, F2 += f2;
+		T0 += rc1 * f2 - rc2 * f1;
+		T1 += rc2 * f0 - rc0 * f2;
+		T2 += rc0 * f1 - rc1 * f0;
 	}
+	fi[0] = F0, fi[1] = F1, fi[2] = F2;
+	ti[0] = T0, ti[1] = T1, ti[2] = T2;
 	return held;
 }
 
