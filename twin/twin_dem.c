@@ -1426,20 +1426,25 @@ double tw_dem_step(struct tw_dem *d)
 	p = d->pool;
 	if (p) {
 		struct tw_wall_log w0, w1;
-		double t = tc_wall_now();
+		double t = tc_wall_now(), t0;
 
 		pool_post(p, JOB_STEP);
 		wall_log_at(d, &w0, 0);
 		wall_log_at(d, &w1, d->split);
 		sweep(d, 0, d->split, 0, &w0, NULL);
-		d->part_time[0] += tc_wall_now() - t; /* this part's time, not its waits */
+		t0 = tc_wall_now() - t; /* this part's time, not its waits */
 		p->band_seen = handoff_wait(&p->band, p->band_seen);
 		t = tc_wall_now();
 		particles(d, d->split, d->band_end, &w1);
-		d->part_time[0] += tc_wall_now() - t;
+		t0 += tc_wall_now() - t;
 		pool_wait_done(p);
-		d->part_time[1] += p->done.work_s;
-		d->part_steps++;
+		/* for the next split; not a step where one part took twice the other's time (a
+		 * thread preempted: milliseconds) */
+		if (t0 < 2 * p->done.work_s && p->done.work_s < 2 * t0) {
+			d->part_time[0] += t0;
+			d->part_time[1] += p->done.work_s;
+			d->part_steps++;
+		}
 		d->wlog[0] = w0;
 		d->wlog[1] = w1;
 	} else {
