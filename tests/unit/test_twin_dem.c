@@ -6,7 +6,7 @@
  * (1 − α)/(1 + α) of it each half cycle; the neighbour list finds every pair a brute-force
  * search finds; two threads give the same positions, velocities, forces and neighbour list as
  * one, bit for bit, wherever they part the particles and when the second sleeps between
- * steps.
+ * steps; every vector path the CPU runs (AVX-512, AVX2) gives the generic loop's bits.
  */
 #include <setjmp.h>
 #include <stdarg.h>
