@@ -952,8 +952,9 @@ int tw_dem_set_path(struct tw_dem *d, const char *name)
 	for (size_t k = 0; k < sizeof(pair_paths) / sizeof(pair_paths[0]); k++)
 		if (!strcmp(pair_paths[k].name, name)) {
 			if (!path_runs_here(&pair_paths[k]))
-				return tc_err(-ENOTSUP, "twin: this CPU cannot run the DEM "
-							"kernel's %s path", name);
+				return tc_err(-ENOTSUP,
+					      "twin: this CPU cannot run the DEM kernel's %s path",
+					      name);
 			d->pairs = pair_paths[k].fn;
 			return 0;
 		}
