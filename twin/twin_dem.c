@@ -22,6 +22,7 @@
 #include "twin_internal.h"
 
 #include <sched.h>
+#include <sys/resource.h>
 #ifdef __linux__
 #include <linux/futex.h>
 #include <sys/syscall.h>
@@ -157,20 +158,43 @@ void tw_dem_masses(struct tw_dem *d, double density, int scale_inertia)
  * caller's rows reach, which the caller moves once both parts' pairs are in. The split evens
  * the two parts' work by a cost model (relative costs measured with perf on the bench's
  * packing: a pair's contact, a particle's sum and update, the wall contacts of one that held
- * some at the list's build); it moves no figure, only which thread computes it.
+ * some at the list's build), each thread's scaled by how long its part took per unit of cost
+ * since the last split (update_split_bias); it moves no figure, only which thread computes it.
  */
 #define TW_COST_PAIR	 1.0
 #define TW_COST_PARTICLE 2.9
 #define TW_COST_WALL	 4.1
 
+/* The measured ratio of the two parts' times per unit of cost since the last split (the
+ * band the first thread moves costs it more than the model says: those particles' pairs from
+ * the second's rows are in the other core's cache), folded into the bias the next split
+ * takes, half old, half new, within [0.7, 1.4]. A few steps (or none) leave it as it was. */
+static void update_split_bias(struct tw_dem *d)
+{
+	double b = d->split_bias > 0 ? d->split_bias : 1.0, m;
+
+	if (d->part_steps >= 20 && d->part_cost[0] > 0 && d->part_cost[1] > 0 &&
+	    d->part_time[0] > 0 && d->part_time[1] > 0) {
+		m = (d->part_time[0] / d->part_cost[0]) / (d->part_time[1] / d->part_cost[1]);
+		b = 0.5 * b + 0.5 * m;
+		b = b < 0.7 ? 0.7 : b > 1.4 ? 1.4 : b;
+	}
+	d->split_bias = b;
+	d->part_time[0] = d->part_time[1] = 0;
+	d->part_steps = 0;
+}
+
 static void choose_split(struct tw_dem *d)
 {
 	const int n = d->n, nb = (n + TW_BLK - 1) / TW_BLK;
 	double *P = malloc(2 * ((size_t)nb + 1) * sizeof(double)), *Q = P ? P + nb + 1 : NULL;
-	double best = INFINITY;
+	double best = INFINITY, bias;
 	int reach = 0;
 
+	update_split_bias(d);
+	bias = d->split_bias;
 	d->split = d->band_end = n;
+	d->part_cost[0] = d->part_cost[1] = 0;
 	if (!P || nb < 2) {
 		free(P);
 		return;
@@ -197,10 +221,11 @@ static void choose_split(struct tw_dem *d)
 		eb = reach > sb * TW_BLK ? (reach + TW_BLK - 1) / TW_BLK : sb;
 		first = P[sb] + Q[eb];
 		second = P[nb] - P[sb] + Q[nb] - Q[eb];
-		if ((first > second ? first : second) < best) {
-			best = first > second ? first : second;
+		if ((bias * first > second ? bias * first : second) < best) {
+			best = bias * first > second ? bias * first : second;
 			d->split = sb * TW_BLK;
 			d->band_end = eb * TW_BLK < n ? eb * TW_BLK : n;
+			d->part_cost[0] = first, d->part_cost[1] = second;
 		}
 	}
 	free(P);
@@ -723,16 +748,217 @@ static __attribute__((target("avx2"))) void pairs_avx2(struct tw_dem *d, int k0,
 	pairs_any(d, k, k1);
 }
 #undef V
+
+/*
+ * The pair loop for AVX-512, eight pairs at a time: the rows of eight particles are read as
+ * four pairs of rows (x, y, z, ·) in 512-bit registers and turned into columns (two unpacks
+ * and a two-table permutation per three columns), the radii gathered, and the eight records
+ * (a cache line each) written back as rows by an 8 × 8 transpose. The arithmetic is
+ * pair_loop's, operation by operation and without fused multiply-adds (the file is compiled
+ * as ISO C, which does not contract, and none is written here), the lane selects masks where
+ * pairs_avx2 has blends: the same bits. The rest of a range (fewer than eight pairs) goes
+ * through pairs_avx2.
+ */
+#define Z __m512d
+
+static inline __attribute__((always_inline, target("avx512f"))) void
+columns3_8(const double *p, const int *id, Z *cx, Z *cy, Z *cz)
+{
+	const __m512i lo = _mm512_set_epi64(13, 12, 5, 4, 9, 8, 1, 0);
+	const __m512i hi = _mm512_set_epi64(15, 14, 7, 6, 11, 10, 3, 2);
+	Z z0 = _mm512_insertf64x4(_mm512_castpd256_pd512(_mm256_loadu_pd(p + 3 * id[0])),
+				  _mm256_loadu_pd(p + 3 * id[4]), 1);
+	Z z1 = _mm512_insertf64x4(_mm512_castpd256_pd512(_mm256_loadu_pd(p + 3 * id[1])),
+				  _mm256_loadu_pd(p + 3 * id[5]), 1);
+	Z z2 = _mm512_insertf64x4(_mm512_castpd256_pd512(_mm256_loadu_pd(p + 3 * id[2])),
+				  _mm256_loadu_pd(p + 3 * id[6]), 1);
+	Z z3 = _mm512_insertf64x4(_mm512_castpd256_pd512(_mm256_loadu_pd(p + 3 * id[3])),
+				  _mm256_loadu_pd(p + 3 * id[7]), 1);
+	/* t0: x0 x1 z0 z1 x4 x5 z4 z5, t1: y0 y1 · · y4 y5 · ·, t2 and t3 the same of 2 3 6 7 */
+	Z t0 = _mm512_unpacklo_pd(z0, z1), t1 = _mm512_unpackhi_pd(z0, z1);
+	Z t2 = _mm512_unpacklo_pd(z2, z3), t3 = _mm512_unpackhi_pd(z2, z3);
+
+	*cx = _mm512_permutex2var_pd(t0, lo, t2);
+	*cy = _mm512_permutex2var_pd(t1, lo, t3);
+	*cz = _mm512_permutex2var_pd(t0, hi, t2);
+}
+
+/* Rows of the eight columns c[0..7], stored at o, o + 8, ..., o + 56 (aligned). */
+static inline __attribute__((always_inline, target("avx512f"))) void rows8(double *o, const Z *c)
+{
+	const __m512i lo = _mm512_set_epi64(13, 12, 5, 4, 9, 8, 1, 0);
+	const __m512i hi = _mm512_set_epi64(15, 14, 7, 6, 11, 10, 3, 2);
+	Z u[8], a[4], b[4];
+
+	for (int q = 0; q < 4; q++) {
+		u[2 * q] = _mm512_unpacklo_pd(c[2 * q], c[2 * q + 1]);
+		u[2 * q + 1] = _mm512_unpackhi_pd(c[2 * q], c[2 * q + 1]);
+	}
+	/* a[0]: rows 0 and 4 of columns 0-3, a[1]: rows 2 and 6, a[2]: 1 and 5, a[3]: 3 and 7;
+	 * b the same of columns 4-7 */
+	a[0] = _mm512_permutex2var_pd(u[0], lo, u[2]);
+	a[1] = _mm512_permutex2var_pd(u[0], hi, u[2]);
+	a[2] = _mm512_permutex2var_pd(u[1], lo, u[3]);
+	a[3] = _mm512_permutex2var_pd(u[1], hi, u[3]);
+	b[0] = _mm512_permutex2var_pd(u[4], lo, u[6]);
+	b[1] = _mm512_permutex2var_pd(u[4], hi, u[6]);
+	b[2] = _mm512_permutex2var_pd(u[5], lo, u[7]);
+	b[3] = _mm512_permutex2var_pd(u[5], hi, u[7]);
+	_mm512_store_pd(o, _mm512_shuffle_f64x2(a[0], b[0], 0x44));
+	_mm512_store_pd(o + 32, _mm512_shuffle_f64x2(a[0], b[0], 0xee));
+	_mm512_store_pd(o + 16, _mm512_shuffle_f64x2(a[1], b[1], 0x44));
+	_mm512_store_pd(o + 48, _mm512_shuffle_f64x2(a[1], b[1], 0xee));
+	_mm512_store_pd(o + 8, _mm512_shuffle_f64x2(a[2], b[2], 0x44));
+	_mm512_store_pd(o + 40, _mm512_shuffle_f64x2(a[2], b[2], 0xee));
+	_mm512_store_pd(o + 24, _mm512_shuffle_f64x2(a[3], b[3], 0x44));
+	_mm512_store_pd(o + 56, _mm512_shuffle_f64x2(a[3], b[3], 0xee));
+}
+
+static __attribute__((target("avx512f"))) void pairs_avx512(struct tw_dem *d, int k0, int k1)
+{
+	const double *x = d->x, *v = d->v, *w = d->w, *r = d->r, *knl = d->nb_kn;
+	const int *pi = d->nb_i, *pj = d->nb_j;
+	double *fta = d->nb_ft, *ftb = fta + d->nb_n, *ftc = ftb + d->nb_n, *out = d->nb_out;
+	const Z dt = _mm512_set1_pd(d->dt), kr = _mm512_set1_pd(1.0 / d->kn_ks),
+		mu = _mm512_set1_pd(d->mu), one = _mm512_set1_pd(1.0);
+	int k = k0;
+
+	for (; k + 8 <= k1; k += 8) {
+		const int *ii = pi + k, *jj = pj + k;
+		Z xi, yi, zi, xj, yj, zj, vix, viy, viz, vjx, vjy, vjz, wix, wiy, wiz, wjx, wjy,
+		    wjz;
+		Z ri, rj, rs, dx, dy, dz, d2, inv, dist, nx, ny, nz, kn, ks, fn, vcx, vcy, vcz, vn;
+		Z ft0, ft1, ft2, fdot, ftm, lim, fo, c[8];
+		__mmask8 on, sl;
+
+		columns3_8(x, ii, &xi, &yi, &zi);
+		columns3_8(x, jj, &xj, &yj, &zj);
+		ri = _mm512_i32gather_pd(_mm256_loadu_si256((const __m256i *)ii), r, 8);
+		rj = _mm512_i32gather_pd(_mm256_loadu_si256((const __m256i *)jj), r, 8);
+		rs = _mm512_add_pd(ri, rj);
+		dx = _mm512_sub_pd(xj, xi);
+		dy = _mm512_sub_pd(yj, yi);
+		dz = _mm512_sub_pd(zj, zi);
+		d2 = _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(dx, dx), _mm512_mul_pd(dy, dy)),
+				   _mm512_mul_pd(dz, dz));
+		on = _mm512_cmp_pd_mask(d2, _mm512_mul_pd(rs, rs), _CMP_NGE_UQ); /* !(d2 >= rs²) */
+		inv = _mm512_div_pd(one, _mm512_sqrt_pd(d2));
+		dist = _mm512_mul_pd(d2, inv);
+		nx = _mm512_mul_pd(dx, inv);
+		ny = _mm512_mul_pd(dy, inv);
+		nz = _mm512_mul_pd(dz, inv);
+		kn = _mm512_loadu_pd(knl + k);
+		ks = _mm512_mul_pd(kn, kr);
+		fn = _mm512_mul_pd(kn, _mm512_sub_pd(rs, dist));
+		columns3_8(v, ii, &vix, &viy, &viz);
+		columns3_8(v, jj, &vjx, &vjy, &vjz);
+		columns3_8(w, ii, &wix, &wiy, &wiz);
+		columns3_8(w, jj, &wjx, &wjy, &wjz);
+#define CROSS(a, b, c, e) _mm512_sub_pd(_mm512_mul_pd(a, b), _mm512_mul_pd(c, e))
+		vcx = _mm512_sub_pd(_mm512_sub_pd(_mm512_sub_pd(vjx, vix),
+						  _mm512_mul_pd(rj, CROSS(wjy, nz, wjz, ny))),
+				    _mm512_mul_pd(ri, CROSS(wiy, nz, wiz, ny)));
+		vcy = _mm512_sub_pd(_mm512_sub_pd(_mm512_sub_pd(vjy, viy),
+						  _mm512_mul_pd(rj, CROSS(wjz, nx, wjx, nz))),
+				    _mm512_mul_pd(ri, CROSS(wiz, nx, wix, nz)));
+		vcz = _mm512_sub_pd(_mm512_sub_pd(_mm512_sub_pd(vjz, viz),
+						  _mm512_mul_pd(rj, CROSS(wjx, ny, wjy, nx))),
+				    _mm512_mul_pd(ri, CROSS(wix, ny, wiy, nx)));
+		vn = _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(vcx, nx), _mm512_mul_pd(vcy, ny)),
+				   _mm512_mul_pd(vcz, nz));
+		vcx = _mm512_sub_pd(vcx, _mm512_mul_pd(vn, nx));
+		vcy = _mm512_sub_pd(vcy, _mm512_mul_pd(vn, ny));
+		vcz = _mm512_sub_pd(vcz, _mm512_mul_pd(vn, nz));
+		ft0 = _mm512_loadu_pd(fta + k);
+		ft1 = _mm512_loadu_pd(ftb + k);
+		ft2 = _mm512_loadu_pd(ftc + k);
+		fdot = _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(ft0, nx), _mm512_mul_pd(ft1, ny)),
+				     _mm512_mul_pd(ft2, nz));
+		ft0 = _mm512_sub_pd(ft0, _mm512_add_pd(_mm512_mul_pd(fdot, nx),
+						       _mm512_mul_pd(_mm512_mul_pd(ks, vcx), dt)));
+		ft1 = _mm512_sub_pd(ft1, _mm512_add_pd(_mm512_mul_pd(fdot, ny),
+						       _mm512_mul_pd(_mm512_mul_pd(ks, vcy), dt)));
+		ft2 = _mm512_sub_pd(ft2, _mm512_add_pd(_mm512_mul_pd(fdot, nz),
+						       _mm512_mul_pd(_mm512_mul_pd(ks, vcz), dt)));
+		ftm = _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(ft0, ft0), _mm512_mul_pd(ft1, ft1)),
+				    _mm512_mul_pd(ft2, ft2));
+		lim = _mm512_mul_pd(mu, fn);
+		/* the lanes in contact that slip are scaled (the others keep ft, as ft · 1) */
+		sl = _mm512_mask_cmp_pd_mask(on, ftm, _mm512_mul_pd(lim, lim), _CMP_GT_OQ);
+		if (sl) {
+			const Z slip = _mm512_div_pd(lim, _mm512_sqrt_pd(ftm));
+			ft0 = _mm512_mask_mul_pd(ft0, sl, ft0, slip);
+			ft1 = _mm512_mask_mul_pd(ft1, sl, ft1, slip);
+			ft2 = _mm512_mask_mul_pd(ft2, sl, ft2, slip);
+		}
+		ft0 = _mm512_maskz_mov_pd(on, ft0);
+		ft1 = _mm512_maskz_mov_pd(on, ft1);
+		ft2 = _mm512_maskz_mov_pd(on, ft2);
+		fo = _mm512_maskz_mov_pd(on, fn);
+		_mm512_storeu_pd(fta + k, ft0);
+		_mm512_storeu_pd(ftb + k, ft1);
+		_mm512_storeu_pd(ftc + k, ft2);
+		c[0] = _mm512_add_pd(_mm512_mul_pd(fo, nx), ft0);
+		c[1] = _mm512_add_pd(_mm512_mul_pd(fo, ny), ft1);
+		c[2] = _mm512_add_pd(_mm512_mul_pd(fo, nz), ft2);
+		c[3] = CROSS(ny, ft2, nz, ft1);
+		c[4] = CROSS(nz, ft0, nx, ft2);
+		c[5] = CROSS(nx, ft1, ny, ft0);
+		c[6] = fo;
+		c[7] = _mm512_maskz_mov_pd(on, one);
+		rows8(out + 8 * (size_t)k, c);
+#undef CROSS
+	}
+	pairs_avx2(d, k, k1);
+}
+#undef Z
 #endif
 
-static void (*pick_pairs(void))(struct tw_dem *, int, int)
+/* The pair loops by name, widest first; a CPU that lacks one's instructions skips it. */
+static const struct pair_path {
+	const char *name;
+	void (*fn)(struct tw_dem *d, int k0, int k1);
+	const char *needs; /* what __builtin_cpu_supports must say, or NULL */
+} pair_paths[] = {
+#if defined(__x86_64__) && defined(__GNUC__)
+	{"avx512", pairs_avx512, "avx512f"},
+	{"avx2", pairs_avx2, "avx2"},
+#endif
+	{"generic", pairs_any, NULL},
+};
+
+static int path_runs_here(const struct pair_path *p)
 {
 #if defined(__x86_64__) && defined(__GNUC__)
 	__builtin_cpu_init();
-	if (__builtin_cpu_supports("avx2"))
-		return pairs_avx2;
+	if (p->needs && !strcmp(p->needs, "avx512f"))
+		return __builtin_cpu_supports("avx512f");
+	if (p->needs && !strcmp(p->needs, "avx2"))
+		return __builtin_cpu_supports("avx2");
 #endif
+	return p->needs == NULL;
+}
+
+static void (*pick_pairs(void))(struct tw_dem *, int, int)
+{
+	for (size_t k = 0; k < sizeof(pair_paths) / sizeof(pair_paths[0]); k++)
+		if (path_runs_here(&pair_paths[k]))
+			return pair_paths[k].fn;
 	return pairs_any;
+}
+
+int tw_dem_set_path(struct tw_dem *d, const char *name)
+{
+	for (size_t k = 0; k < sizeof(pair_paths) / sizeof(pair_paths[0]); k++)
+		if (!strcmp(pair_paths[k].name, name)) {
+			if (!path_runs_here(&pair_paths[k]))
+				return tc_err(-ENOTSUP,
+					      "twin: this CPU cannot run the DEM kernel's %s path",
+					      name);
+			d->pairs = pair_paths[k].fn;
+			return 0;
+		}
+	return tc_err(-EINVAL, "twin: no DEM kernel path '%s' (avx512, avx2, generic)", name);
 }
 
 /* A particle's contacts with the walls of `walls` (a bit each: those it presses on and those
@@ -743,12 +969,17 @@ static unsigned char wall_forces(const struct tw_dem *d, int i, unsigned walls, 
 				 double *ti, const double *vi, const double *wi, const double *xi,
 				 struct tw_wall_log *wl)
 {
-	double ri = d->r[i];
+	const double ri = d->r[i], dt = d->dt, kn = d->wall_kn[2 * i], ks = d->wall_kn[2 * i + 1];
+	/* the particle's force and torque, its velocities, in registers (the same operations
+	 * in the same order as through memory, without the stores and reloads between) */
+	double F0 = fi[0], F1 = fi[1], F2 = fi[2], T0 = ti[0], T1 = ti[1], T2 = ti[2];
+	const double v0 = vi[0], v1 = vi[1], v2 = vi[2], w0 = wi[0], w1 = wi[1], w2 = wi[2];
 	unsigned char held = 0, was = d->wall_hist[i];
 
 	for (; walls; walls &= walls - 1) {
-		int k = __builtin_ctz(walls), ax = k >> 1, hi = k & 1;
-		double pen, kn, ks, *ft, nrm = hi ? -1.0 : 1.0, vt[3], fn, ftm, lim;
+		const int k = __builtin_ctz(walls), ax = k >> 1, hi = k & 1;
+		const double nrm = hi ? -1.0 : 1.0;
+		double pen, *ft, fn, ftm, lim, rc0, rc1, rc2, wv0, wv1, wv2, t0, t1, t2, f0, f1, f2;
 
 		if (!d->wall_on[k])
 			continue;
@@ -760,37 +991,43 @@ static unsigned char wall_forces(const struct tw_dem *d, int i, unsigned walls, 
 			continue;
 		}
 		held |= (unsigned char)(1u << k);
-		kn = d->wall_kn[2 * i], ks = d->wall_kn[2 * i + 1]; /* at the list's build */
-		fn = kn * pen;
-		fi[ax] += nrm * fn;
+		fn = kn * pen; /* kn, ks: at the list's build */
+		F0 = ax == 0 ? F0 + nrm * fn : F0;
+		F1 = ax == 1 ? F1 + nrm * fn : F1;
+		F2 = ax == 2 ? F2 + nrm * fn : F2;
 		wl->k[wl->n] = k;
 		wl->fn[wl->n++] = fn;
-		/* contact point velocity: the point is at centre - nrm ri e_ax */
-		{
-			double rc[3] = {0, 0, 0}, wv[3];
-			rc[ax] = -nrm * ri;
-			wv[0] = wi[1] * rc[2] - wi[2] * rc[1];
-			wv[1] = wi[2] * rc[0] - wi[0] * rc[2];
-			wv[2] = wi[0] * rc[1] - wi[1] * rc[0];
-			for (int c = 0; c < 3; c++)
-				vt[c] = vi[c] + wv[c];
-			vt[ax] = 0;
-			ft[ax] = 0;
-			for (int c = 0; c < 3; c++)
-				ft[c] -= ks * vt[c] * d->dt;
-			ftm = ft[0] * ft[0] + ft[1] * ft[1] + ft[2] * ft[2];
-			lim = d->mu_wall * fn;
-			if (ftm > lim * lim) {
-				double s = lim / sqrt(ftm);
-				ft[0] *= s, ft[1] *= s, ft[2] *= s;
-			}
-			for (int c = 0; c < 3; c++)
-				fi[c] += ft[c];
-			ti[0] += rc[1] * ft[2] - rc[2] * ft[1];
-			ti[1] += rc[2] * ft[0] - rc[0] * ft[2];
-			ti[2] += rc[0] * ft[1] - rc[1] * ft[0];
+		/* contact point velocity: the point is at centre - nrm ri e_ax (rc) */
+		rc0 = ax == 0 ? -nrm * ri : 0.0;
+		rc1 = ax == 1 ? -nrm * ri : 0.0;
+		rc2 = ax == 2 ? -nrm * ri : 0.0;
+		wv0 = w1 * rc2 - w2 * rc1;
+		wv1 = w2 * rc0 - w0 * rc2;
+		wv2 = w0 * rc1 - w1 * rc0;
+		/* tangential: the axis's component of the velocity and the spring are 0 */
+		t0 = ax == 0 ? 0.0 : v0 + wv0;
+		t1 = ax == 1 ? 0.0 : v1 + wv1;
+		t2 = ax == 2 ? 0.0 : v2 + wv2;
+		f0 = ax == 0 ? 0.0 : ft[0];
+		f1 = ax == 1 ? 0.0 : ft[1];
+		f2 = ax == 2 ? 0.0 : ft[2];
+		f0 -= ks * t0 * dt;
+		f1 -= ks * t1 * dt;
+		f2 -= ks * t2 * dt;
+		ftm = f0 * f0 + f1 * f1 + f2 * f2;
+		lim = d->mu_wall * fn;
+		if (ftm > lim * lim) {
+			double sc = lim / sqrt(ftm);
+			f0 *= sc, f1 *= sc, f2 *= sc;
 		}
+		ft[0] = f0, ft[1] = f1, ft[2] = f2;
+		F0 += f0, F1 += f1, F2 += f2;
+		T0 += rc1 * f2 - rc2 * f1;
+		T1 += rc2 * f0 - rc0 * f2;
+		T2 += rc0 * f1 - rc1 * f0;
 	}
+	fi[0] = F0, fi[1] = F1, fi[2] = F2;
+	ti[0] = T0, ti[1] = T1, ti[2] = T2;
 	return held;
 }
 
@@ -922,12 +1159,24 @@ static __attribute__((target("avx2"))) void particles_avx2(struct tw_dem *d, int
 {
 	particles_body(d, i0, i1, wl);
 }
+
+/* The same for AVX-512 (its 32 vector registers: fewer spills; the vectors are still four
+ * doubles), chosen with the AVX-512 pair loop. */
+static __attribute__((target("avx512f,avx512vl,avx512dq"))) void
+particles_avx512(struct tw_dem *d, int i0, int i1, struct tw_wall_log *wl)
+{
+	particles_body(d, i0, i1, wl);
+}
 #endif
 
 static void particles(struct tw_dem *d, int i0, int i1, struct tw_wall_log *wl)
 {
 #if defined(__x86_64__) && defined(__GNUC__)
-	if (d->pairs == pairs_avx2) {
+	if (d->pairs == pairs_avx512) {
+		particles_avx512(d, i0, i1, wl);
+		return;
+	}
+	if (d->pairs != pairs_any) {
 		particles_avx2(d, i0, i1, wl);
 		return;
 	}
@@ -946,18 +1195,27 @@ static void particles(struct tw_dem *d, int i0, int i1, struct tw_wall_log *wl)
  * spins a while (when the parts are balanced they end within microseconds of each other) and
  * then sleeps on the counter (a futex), which a poster wakes only when someone sleeps on it:
  * a step costs no system call when both threads keep their cores. How long it spins adapts,
- * as an adaptive mutex does: halved each time the spin ended in a sleep (other work holds a
- * core: spinning takes the time the other thread needs), grown back by a quarter each time it
- * did not.
+ * as an adaptive mutex does: grown by a quarter each time the spin caught the post; when it
+ * ended in a sleep, halved if the sleep was long (other work holds a core: spinning takes the
+ * time the other thread needs; or the caller was away between steps) and doubled if the post
+ * came soon (under a millisecond: a wake costs 70-600 µs here, a VM's idle core woken, and
+ * halving then, as before, shrank the spin for good: the worker slept at every step). While
+ * the waiter is being preempted (other programs want the cores) it spins less and halves on
+ * every sleep, as before.
  */
 struct handoff {
 	_Alignas(64) atomic_uint seq;
 	atomic_int sleeping;
-	int spins; /* the waiter's (one thread waits on each counter) */
+	int spins;     /* the waiter's (one thread waits on each counter) */
+	double work_s; /* done: the wall time the worker's part took */
+	int waits, loaded; /* the waiter's: its waits; whether others took its core lately */
+	long ivcsw;	   /* its involuntary context switches at the last look */
 };
 
-#define TW_SPINS     4000 /* at most, pauses before a waiter sleeps (11 ns each here: 44 µs) */
-#define TW_SPINS_MIN 64	  /* at least */
+#define TW_SPINS	    20000 /* at most, pauses before a waiter sleeps (12 ns each: 240 µs) */
+#define TW_SPINS_LOADED 4000  /* at most while other work takes the cores (48 µs) */
+#define TW_SPINS_MIN	    64	  /* at least */
+#define TW_SLEEP_SHORT 1e-3 /* s: a sleep shorter than this was a wait worth spinning through */
 
 static inline void cpu_relax(void)
 {
@@ -976,22 +1234,40 @@ static void handoff_post(struct handoff *h)
 	}
 }
 
+/* Every 32 waits, whether the waiting thread was preempted twice or more since the last look
+ * (other work wants the cores: spinning then holds a core another program could use, and
+ * the thread waited for may be the one preempted). */
+static void handoff_look_at_load(struct handoff *h)
+{
+#ifdef RUSAGE_THREAD
+	struct rusage ru;
+
+	if (++h->waits % 32 == 0 && getrusage(RUSAGE_THREAD, &ru) == 0) {
+		h->loaded = ru.ru_nivcsw - h->ivcsw >= 2;
+		h->ivcsw = ru.ru_nivcsw;
+	}
+#endif
+}
+
 /* Waits until the counter has moved from `seen`; returns its new value. */
 static unsigned handoff_wait(struct handoff *h, unsigned seen)
 {
+	const int most = h->loaded ? TW_SPINS_LOADED : TW_SPINS;
 	unsigned s;
+	double t0;
 
+	handoff_look_at_load(h);
 	for (int k = 0; k < h->spins; k++) {
 		s = atomic_load_explicit(&h->seq, memory_order_acquire);
 		if (s != seen) {
 			h->spins += h->spins / 4 + 1;
-			h->spins = h->spins < TW_SPINS ? h->spins : TW_SPINS;
+			h->spins = h->spins < most ? h->spins : most;
 			return s;
 		}
 		cpu_relax();
 	}
-	h->spins = h->spins / 2 > TW_SPINS_MIN ? h->spins / 2 : TW_SPINS_MIN;
 	atomic_store(&h->sleeping, 1);
+	t0 = tc_wall_now();
 	while ((s = atomic_load(&h->seq)) == seen) {
 #ifdef __linux__
 		syscall(SYS_futex, (void *)&h->seq, FUTEX_WAIT_PRIVATE, seen, NULL, NULL, 0);
@@ -1000,6 +1276,13 @@ static unsigned handoff_wait(struct handoff *h, unsigned seen)
 #endif
 	}
 	atomic_store(&h->sleeping, 0);
+	t0 = tc_wall_now() - t0;
+	/* woken soon: spinning longer would have caught it (doubled); a long wait (the other
+	 * thread lost its core, or the caller was away between steps): give the core up sooner */
+	if (t0 < TW_SLEEP_SHORT && !h->loaded)
+		h->spins = 2 * h->spins < most ? 2 * h->spins : most;
+	else
+		h->spins = h->spins / 2 > TW_SPINS_MIN ? h->spins / 2 : TW_SPINS_MIN;
 	return s;
 }
 
@@ -1051,9 +1334,12 @@ static void step_second(struct tw_dem *d, struct pool *p)
 {
 	struct tw_wall_log wl;
 
+	const double t0 = tc_wall_now();
+
 	wall_log_at(d, &wl, d->band_end);
 	sweep(d, d->split, d->n, d->band_end, &wl, &p->band);
 	d->wlog[2] = wl;
+	p->done.work_s = tc_wall_now() - t0;
 }
 
 static void rows_job(struct tw_dem *d, struct rows *rw);
@@ -1141,14 +1427,25 @@ double tw_dem_step(struct tw_dem *d)
 	p = d->pool;
 	if (p) {
 		struct tw_wall_log w0, w1;
+		double t = tc_wall_now(), t0;
 
 		pool_post(p, JOB_STEP);
 		wall_log_at(d, &w0, 0);
 		wall_log_at(d, &w1, d->split);
 		sweep(d, 0, d->split, 0, &w0, NULL);
+		t0 = tc_wall_now() - t; /* this part's time, not its waits */
 		p->band_seen = handoff_wait(&p->band, p->band_seen);
+		t = tc_wall_now();
 		particles(d, d->split, d->band_end, &w1);
+		t0 += tc_wall_now() - t;
 		pool_wait_done(p);
+		/* for the next split; not a step where one part took twice the other's time (a
+		 * thread preempted: milliseconds) */
+		if (t0 < 2 * p->done.work_s && p->done.work_s < 2 * t0) {
+			d->part_time[0] += t0;
+			d->part_time[1] += p->done.work_s;
+			d->part_steps++;
+		}
 		d->wlog[0] = w0;
 		d->wlog[1] = w1;
 	} else {
