@@ -256,7 +256,7 @@ static void print_human(const struct tc_config *cfg, const struct tc_twin_info *
 		       info->bonds, info->max_bond_MPa, info->worst_ratio, info->packing);
 	if (info->gravel == TC_GRAVEL_MC)
 		printf("  mc: worst unbalanced-force ratio of a step %.2g, %d (sub)step%s halved "
-		       "for not converging, %d left above the tolerance at 1/64 of a step\n",
+		       "for not converging, %d left above the tolerance at the finest sub-step\n",
 		       info->worst_ratio, info->halvings, info->halvings == 1 ? "" : "s",
 		       info->unconverged);
 }

@@ -122,7 +122,7 @@ struct tc_twin_info {
 	char calibrate[256];	/* effects.calibrate: those the diagnosis fits to a session */
 	char packing[TC_PATH_LEN]; /* DEM: the cache file used */
 	double worst_ratio;	/* DEM, mc: the largest unbalanced-force ratio a step ended with */
-	int unconverged;	/* mc: (sub)steps accepted above the tolerance at 1/64 of a step */
+	int unconverged;	/* mc: (sub)steps accepted above the tolerance at the finest sub-step */
 	int halvings;		/* mc: (sub)steps halved for not converging */
 	double max_bond_MPa;	/* DEM: the largest stress an interlayer bond has carried */
 };

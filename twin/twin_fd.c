@@ -302,6 +302,7 @@ int tw_fd_build(struct tw_fd *fd, const struct tw_fd_params *p)
 		rc = tw_sp_init(&fd->sp);
 	fd->sp.simplicial = fd->nsup > 0;
 	fd->debug = getenv("TCRIG_TWIN_DEBUG") != NULL;
+	fd->mc_max_halvings = TW_MC_MAX_HALVINGS;
 	if (rc >= 0)
 		rc = tw_sp_build(&fd->sp, fd->neq, tr.r, tr.c, tr.v, tr.n);
 	if (rc >= 0 && !p->no_factor)
@@ -770,12 +771,11 @@ static int mc_iterate(struct tw_fd *fd, double tol, int max_iter, int *iters, do
  * mc: the step from the committed state (the last step's loads and plastic strains) to the
  * loads now in fd, in sub-steps: a (sub)step whose iteration does not converge is halved and
  * tried again from the committed state (the loads in between taken linearly), down to
- * 1/2^MC_MAX_HALVINGS of the step, where it is accepted as it stands and counted
- * (mc_unconverged); each one that converges is committed and the next one tried twice as
- * long. The plastic strain follows the path, so the sub-steps are the integration's, not an
+ * 1/2^mc_max_halvings of the step (twin.conf's mc_max_halvings, 6 by default), where it is
+ * accepted as it stands and counted (mc_unconverged); each one that converges is committed
+ * and the next one tried twice as long. The plastic strain follows the path, so the sub-steps are the integration's, not an
  * iteration's: a finer one moves the answer by the path's effect only.
  */
-#define MC_MAX_HALVINGS 6
 
 static int mc_solve(struct tw_fd *fd, double tol, int max_iter)
 {
@@ -803,7 +803,7 @@ static int mc_solve(struct tw_fd *fd, double tol, int max_iter)
 		if (ok < 0)
 			return ok;
 		total += iters;
-		if (!ok && h > 1.0 / (1 << MC_MAX_HALVINGS)) {
+		if (!ok && h > 1.0 / (1 << fd->mc_max_halvings)) {
 			h /= 2;
 			fd->mc_halvings++;
 			if (fd->debug)

@@ -32,6 +32,7 @@ struct tw_cfg {
 	int max_iter;
 	double dem_tol;	     /* the DEM composite's ratio */
 	int dem_max_iter;
+	int mc_max_halvings; /* mc: a step is halved at most this many times (to 1/2^n) */
 	int threads;
 	enum tc_gravel_model gravel;
 	/* heat */
@@ -220,6 +221,9 @@ struct tw_spring {	  /* interlayer bond of the continuum: beam node a, gravel no
 	double kn, ks;	  /* N/m */
 };
 
+/* mc's default finest sub-step: 1/2^6 of a step (README: mc) */
+#define TW_MC_MAX_HALVINGS 6
+
 struct tw_fd {
 	int quarter;
 	double h[3];
@@ -265,6 +269,7 @@ struct tw_fd {
 	double *mc_u0;		/* mc: the last whole solve's displacements, and a load (2 neq) */
 	int *mc_rows, mc_nrows;	/* mc: the gravel's equations */
 	int mc_whole;		/* mc: the mould's walls changed contact: a whole solve next */
+	int mc_max_halvings;	/* mc: the finest sub-step is 1/2^this of a step */
 };
 
 struct tw_fd_params {

@@ -274,6 +274,7 @@ int tw_mech_create(struct tw_specimen *sp)
 			me->fd.mc_phi = c->g_phi;
 			me->fd.mc_c = c->g_c;
 			me->fd.mc_t = c->g_t;
+			me->fd.mc_max_halvings = c->mc_max_halvings;
 		}
 	}
 	for (int k = 0; k < m->neff; k++)

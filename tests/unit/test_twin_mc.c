@@ -221,7 +221,7 @@ static void cooled_composite_yields_along_the_interface_in_equilibrium(void **st
 static void coarse_steps_converge_by_halving_to_a_tolerance_free_answer(void **state)
 {
 	struct tw_fd fd;
-	double g_loose[2], g_tight[2];
+	double g_loose[2], g_tight[2], g_capped[2];
 
 	(void)state;
 	assert_true(g_fine[0] < -1000); /* the 0.5 °C path ran (the test before) */
@@ -230,6 +230,18 @@ static void coarse_steps_converge_by_halving_to_a_tolerance_free_answer(void **s
 	assert_int_equal(fd.mc_unconverged, 0);
 	assert_true(fd.mc_halvings > 0);
 	assert_true(fd.mc_worst <= 1e-5);
+	/* twin.conf's mc_max_halvings = 0: the same steps taken whole, each accepted as it stands
+	 * and counted, none halved */
+	tw_fd_reset(&fd);
+	fd.mc_max_halvings = 0;
+	cool_composite(&fd, 10, 1e-5, 60, g_capped);
+	assert_int_equal(fd.mc_halvings, 0);
+	assert_true(fd.mc_unconverged > 0);
+	assert_true(fd.mc_worst > 1e-5);
+	print_message("  unhalved: %d of 10 steps above the tolerance (worst ratio %.2g), gauges "
+		      "%+.2f %%, %+.2f %% from the 0.5 °C path\n", fd.mc_unconverged, fd.mc_worst,
+		      100 * (g_capped[0] / g_fine[0] - 1), 100 * (g_capped[1] / g_fine[1] - 1));
+	fd.mc_max_halvings = TW_MC_MAX_HALVINGS;
 	tw_fd_reset(&fd);
 	cool_composite(&fd, 10, 1e-7, 1000, g_tight);
 	assert_int_equal(fd.mc_unconverged, 0);
