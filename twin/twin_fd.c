@@ -572,7 +572,7 @@ static void plastic_load(const struct tw_fd *fd, const double *a, const double *
 }
 
 /* The linear (no mc) equilibrium: one solve, again while the supports' active set changes
- * (after the forecast's changes). */
+ * (after the forecast's changes). The load is made once: it does not depend on the contacts. */
 static int elastic_solve(struct tw_fd *fd, int max_iter)
 {
 	int it = 0, rc;
@@ -584,7 +584,6 @@ static int elastic_solve(struct tw_fd *fd, int max_iter)
 		return -EDOM;
 	for (;;) {
 		it++;
-		tw_fd_rhs(fd);
 		rc = tw_sp_solve(&fd->sp, fd->rhs, fd->u);
 		if (rc < 0)
 			return rc;

@@ -226,7 +226,7 @@ int tw_sp_diag_update(struct tw_sparse *s, const int *j, int m, double k)
 	if (ensure_iperm(s) < 0)
 		return -ENOMEM;
 	/* C: one column e_j·√|k| per equation, in the factor's permuted order; CHOLMOD applies
-	 * them together (a rank-m update costs far less than m rank-one updates) */
+	 * them in one call */
 	C = cholmod_allocate_sparse((size_t)s->n, (size_t)m, (size_t)m, 1, 1, 0, CHOLMOD_REAL,
 				    &s->cm);
 	if (!C)
