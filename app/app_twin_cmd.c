@@ -231,8 +231,11 @@ static void print_human(const struct tc_config *cfg, const struct tc_twin_info *
 	if (info->gravel == TC_GRAVEL_DEM)
 		printf(" (%d particles, size cut %.3g mm, porosity %.3f)", info->particles,
 		       info->size_cut_mm, info->porosity);
-	printf(", zones %.3g mm, effects %s\n", info->zone_mm,
-	       info->effects[0] ? info->effects : "none");
+	printf(", zones %.3g mm", info->zone_mm);
+	if (info->composite_xy_mm != info->zone_mm)
+		printf(" (the composite %.3g × %.3g × %.3g mm)", info->composite_xy_mm,
+		       info->composite_xy_mm, info->zone_mm);
+	printf(", effects %s\n", info->effects[0] ? info->effects : "none");
 	printf("  %-10s %-6s %12s %10s %8s\n", "specimen", "gauge", "α (10⁻⁶/°C)", "RIG.md",
 	       "error");
 	for (int i = 0; i < res->nstrain; i++) {

@@ -122,6 +122,7 @@ struct tc_twin_info {
 	double porosity;	/* DEM: of the packing */
 	int zones;		/* asphalt zones of the composite beam */
 	double zone_mm;
+	double composite_xy_mm;	/* the composite's zones in plan (gravel none: zone_mm) */
 	int bonds;		/* interlayer bonds */
 	char effects[256];	/* enabled effects, "alpha_T,film" */
 	char calibrate[256];	/* effects.calibrate: those the diagnosis fits to a session */

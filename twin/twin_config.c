@@ -567,7 +567,7 @@ int tw_cfg_load(struct tw_cfg *c, const struct tc_config *rig, const struct tc_t
 	CHK(tc_cfg_number(&cx, tw, "zone_mm", 0, 5, 0.5, 50, "mm", &v));
 	c->zone = v / 1000;
 	CHK(tc_cfg_number(&cx, tw, "composite_zone_mm", 0, 10, 0.5, 50, "mm", &v));
-	c->dem_zone_xy = v / 1000;
+	c->composite_xy = v / 1000;
 	CHK(tc_cfg_number(&cx, tw, "thermal_dt_s", 0, 30, 0.1, 3600, "s", &c->thermal_dt));
 	CHK(tc_cfg_number(&cx, tw, "step_s", 0, 60, 1, 36000, "s", &c->step_s));
 	CHK(tc_cfg_number(&cx, tw, "max_dT_C", 0, 0.25, 0.001, 50, "°C", &c->max_dT));

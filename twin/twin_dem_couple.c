@@ -460,7 +460,7 @@ int tw_demc_create(struct tw_demc **out, struct tw_specimen *sp)
 	/* the beam, whole */
 	p.quarter = 0;
 	p.L = sp->L, p.W = sp->W, p.H = sp->H, p.Hg = sp->Hg, p.h = cf->zone;
-	p.hxy = cf->dem_zone_xy;
+	p.hxy = tw_composite_xy(cf);
 	p.E_a = rig->mixture.E_MPa * 1e6;
 	p.nu_a = rig->mixture.nu;
 	p.rho_a = rig->mixture.density_kg_m3;

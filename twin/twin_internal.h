@@ -23,7 +23,7 @@ struct tw_cfg {
 	double beam[3], gravel_h, ref[3], gauge_len, ref_gauge_len;
 	/* numerics */
 	double zone;	     /* m */
-	double dem_zone_xy;  /* m: the DEM composite beam's zones in plan */
+	double composite_xy; /* m: the composite's zones in plan (tw_composite_xy) */
 	double thermal_dt;   /* s */
 	double step_s;	     /* mechanics at least this often while temperatures change */
 	double max_dT;	     /* ... and whenever a zone has changed this much, °C */
@@ -75,6 +75,13 @@ struct tw_cfg {
 	char cache_dir[TC_PATH_LEN];
 	int quiet;
 };
+
+/* The composite's zones in plan, its beam's and a continuum gravel's alike (the three gravel
+ * models on one mesh): composite_zone_mm, or zone_mm where that is coarser. */
+static inline double tw_composite_xy(const struct tw_cfg *c)
+{
+	return c->composite_xy > c->zone ? c->composite_xy : c->zone;
+}
 
 int tw_cfg_load(struct tw_cfg *c, const struct tc_config *rig, const struct tc_twin_opts *o);
 /* A calibration parameter by name ("dem.contact_modulus_MPa"): its address, the factor from

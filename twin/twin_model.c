@@ -942,6 +942,8 @@ void tc_twin_info(const struct tc_twin_model *tw, struct tc_twin_info *info)
 	info->gravel = m->cfg.gravel;
 	info->gravel_name = tc_gravel_name(m->cfg.gravel);
 	info->zone_mm = m->cfg.zone * 1e3;
+	info->composite_xy_mm = m->cfg.gravel == TC_GRAVEL_NONE ? info->zone_mm
+								: tw_composite_xy(&m->cfg) * 1e3;
 	info->size_cut_mm = m->cfg.size_cut * 1e3;
 	tw_cfg_effects_text(&m->cfg, info->effects, sizeof(info->effects));
 	tw_cfg_effects_list(&m->cfg, m->cfg.calibrate, info->calibrate, sizeof(info->calibrate));

@@ -178,7 +178,7 @@ class HiddenEffects(DiagnoseCase):
         self.check("bond_softening")
 
     def test_bond_softening_on_the_calibrated_gravel(self):
-        """On the shipped calibrated gravel (E_h 809 MPa, E_v/E_h 3.89) the coat's letting go is
+        """On the shipped calibrated gravel (E_h 805 MPa, E_v/E_h 3.89) the coat's letting go is
         a large and strongly nonlinear effect (R 0.118 -> 0.068): the screen's linearised step
         from the effect's defaults overshoots (31 % explained, ranked fourth behind
         gauge_drift), and a fraction of the step is what finds it. Named first, fitted within

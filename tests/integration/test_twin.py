@@ -85,6 +85,26 @@ class TwinCommand(TempDirTest):
         self.assertIn("twin.conf:%d: twin.zone_mm: expected a number in [0.5, 50] mm" % line,
                       p.stderr)
 
+    def test_the_continuum_composite_is_on_the_dem_composite_s_mesh(self):
+        """The three gravel models share one mesh: the composite's beam and its continuum
+        gravel in zones of composite_zone_mm (10 mm) in plan and zone_mm (5 mm) in height, as
+        the DEM composite's beam, said in the output; against 5 mm in plan too (the mesh the
+        continuum composite had before) its α moves by less than 0.1 % and R by less than
+        0.001 (README: resolution)."""
+        p = self.twin("--gravel", "linear", "--final", "0")
+        self.assertRegex(p.stdout, r"zones 5 mm \(the composite 10 × 10 × 5 mm\)")
+        coarse = json.loads(self.twin("--gravel", "linear", "--final", "0", "--json").stdout)
+        self.edit("twin.conf", "composite_zone_mm = 10.0;", "composite_zone_mm = 5.0;")
+        p = self.twin("--gravel", "linear", "--final", "0")
+        self.assertRegex(p.stdout, r"zones 5 mm, effects")
+        fine = json.loads(self.twin("--gravel", "linear", "--final", "0", "--json").stdout)
+        for g in ("composite-1/5", "composite-3/5"):
+            self.assertLess(abs(coarse["alpha"][g] / fine["alpha"][g] - 1), 1e-3, g)
+            self.assertNotEqual(coarse["alpha"][g], fine["alpha"][g], g)
+        for g in ("free-1/5", "free-3/5"):  # the free beam keeps its 5 mm zones
+            self.assertEqual(coarse["alpha"][g], fine["alpha"][g], g)
+        self.assertAlmostEqual(coarse["R"], fine["R"], delta=1e-3)
+
     def test_adaptive_steps_keep_the_fixed_steps_alpha(self):
         """The mechanics steps follow the error of the values carried between them: α and R as
         with the configured fixed steps (step_tolerance_ue = 0) within 0.1 %, in fewer steps."""
@@ -200,7 +220,7 @@ class TwinCalibrate(TempDirTest):
         """`tcrig twin --calibrate` on a coarse twin (12.5 mm zones, 120 s heat steps), from a
         calibrated block set back to RIG.md's isotropic 280 MPa gravel: GSL's fit finds the
         gravel's horizontal modulus and its cross-anisotropy again (805 MPa and E_v/E_h 3.76
-        here, 809 and 3.89 at 5 mm), prints the six α and three R against RIG.md's SMA13 rows,
+        here, 805 and 3.89 at 5 mm), prints the six α and three R against RIG.md's SMA13 rows,
         all six α within 3 % and the three R within 0.02 (the isotropic gravel left two of six),
         and writes both values to twin.conf, which the next run reads."""
         self.edit("twin.conf", "  zone_mm = 5.0;", "  zone_mm = 12.5;")
