@@ -307,6 +307,8 @@ int tw_fd_build(struct tw_fd *fd, const struct tw_fd_params *p)
 	fd->sp.simplicial = fd->nsup > 0;
 	fd->debug = getenv("TCRIG_TWIN_DEBUG") != NULL;
 	fd->mc_max_halvings = TW_MC_MAX_HALVINGS;
+	fd->mc_h = 1;
+	fd->mc_wait = 1;
 	if (rc >= 0)
 		rc = tw_sp_build(&fd->sp, fd->neq, tr.r, tr.c, tr.v, tr.n);
 	if (rc >= 0 && !p->no_factor)
@@ -438,6 +440,9 @@ int tw_fd_reset(struct tw_fd *fd)
 	fd->mc_unconverged = 0;
 	fd->mc_halvings = 0;
 	fd->mc_substeps = 0;
+	fd->mc_h = 1;
+	fd->mc_wait = 1;
+	fd->mc_streak = 0;
 	/* every support back in contact, as built (and the factor with them): the contacts a
 	 * run ended with are not the next run's start */
 	for (int s = 0; s < fd->nsup; s++)
@@ -783,17 +788,40 @@ static int mc_iterate(struct tw_fd *fd, double tol, int max_iter, int *iters, do
  * loads now in fd, in sub-steps: a (sub)step whose iteration does not converge is halved and
  * tried again from the committed state (the loads in between taken linearly), down to
  * 1/2^mc_max_halvings of the step (twin.conf's mc_max_halvings, 6 by default), where it is
- * accepted as it stands and counted (mc_unconverged); each one that converges is committed
- * and the next one tried twice as long. The plastic strain follows the path, so the
+ * accepted as it stands and counted (mc_unconverged); each one that converges is committed.
+ * A sub-step twice as long is tried after mc_wait of them have converged in a row: one at
+ * first, twice as many each time the longer one fails, half as many each time it converges
+ * (MC_WAIT_MAX at most); the size reached carries into the next step. Where the iteration
+ * hovers at the tolerance (the −20 °C program's tension cut-off, README), every step then
+ * goes at its finest sub-step without failing the longer ones over and over (each failure
+ * costs a stalled iteration, ~20 solves). The plastic strain follows the path, so the
  * sub-steps are the integration's, not an iteration's: a finer one moves the answer by the
  * path's effect only.
  */
+#define MC_WAIT_MAX 16
+
+void tw_mc_next_size(struct tw_fd *fd, int ok, int grew)
+{
+	if (!ok) {
+		if (grew && fd->mc_wait < MC_WAIT_MAX)
+			fd->mc_wait *= 2;
+		fd->mc_h /= 2;
+		fd->mc_streak = 0;
+		return;
+	}
+	if (grew && fd->mc_wait > 1)
+		fd->mc_wait /= 2;
+	if (fd->mc_h < 1 && ++fd->mc_streak >= fd->mc_wait) {
+		fd->mc_h *= 2;
+		fd->mc_streak = 0;
+	}
+}
 
 static int mc_solve(struct tw_fd *fd, double tol, int max_iter)
 {
 	size_t nz = (size_t)fd->nzone, n6 = nz * 6;
-	double *eps_c, *xeig_c, *eps_t, *xeig_t, a = 0, h = 1;
-	int total = 0, rc = mc_alloc(fd);
+	double *eps_c, *xeig_c, *eps_t, *xeig_t, a = 0, finest = 1.0 / (1 << fd->mc_max_halvings);
+	int total = 0, rc = mc_alloc(fd), grew = 0;
 
 	if (rc < 0)
 		return rc;
@@ -803,8 +831,10 @@ static int mc_solve(struct tw_fd *fd, double tol, int max_iter)
 	eps_t = eps_c + nz;
 	memcpy(eps_t, fd->eps, nz * sizeof(double));
 	memcpy(xeig_t, fd->xeig, n6 * sizeof(double));
+	if (fd->mc_h < finest)
+		fd->mc_h = finest;
 	while (a < 1) {
-		double b = a + h > 1 - 1e-12 ? 1 : a + h, ratio;
+		double h = fd->mc_h, b = a + h > 1 - 1e-12 ? 1 : a + h, ratio;
 		int iters = 0, ok;
 
 		for (size_t z = 0; z < nz; z++)
@@ -815,8 +845,9 @@ static int mc_solve(struct tw_fd *fd, double tol, int max_iter)
 		if (ok < 0)
 			return ok;
 		total += iters;
-		if (!ok && h > 1.0 / (1 << fd->mc_max_halvings)) {
-			h /= 2;
+		if (!ok && h > finest) {
+			tw_mc_next_size(fd, 0, grew);
+			grew = 0;
 			fd->mc_halvings++;
 			if (fd->debug)
 				fprintf(stderr, "twin: mc sub-step %.4f..%.4f did not converge "
@@ -836,8 +867,12 @@ static int mc_solve(struct tw_fd *fd, double tol, int max_iter)
 		if (b < 1)
 			fd->mc_substeps++;
 		a = b;
-		if (ok && h < 1)
-			h *= 2;
+		if (ok) {
+			double was = fd->mc_h;
+
+			tw_mc_next_size(fd, 1, grew);
+			grew = fd->mc_h > was;
+		}
 	}
 	memcpy(eps_c, fd->eps, nz * sizeof(double));
 	memcpy(xeig_c, fd->xeig, n6 * sizeof(double));

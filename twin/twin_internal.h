@@ -290,6 +290,9 @@ struct tw_fd {
 	int *mc_rows, mc_nrows;	/* mc: the gravel's equations */
 	int mc_whole;		/* mc: the mould's walls changed contact: a whole solve next */
 	int mc_max_halvings;	/* mc: the finest sub-step is 1/2^this of a step */
+	double mc_h;		/* mc: the sub-step (a fraction of a step) reached, for the next */
+	int mc_wait;		/* mc: sub-steps to converge before one twice as long is tried */
+	int mc_streak;		/* mc: sub-steps converged since the last change of size */
 };
 
 struct tw_fd_params {
@@ -310,6 +313,11 @@ void tw_fd_free(struct tw_fd *fd);
 /* Equilibrium for the zones' eigenstrains (fd->eps, fd->xeig) and external forces: returns the
  * iterations (>= 1) or a negative errno. */
 int tw_fd_solve(struct tw_fd *fd, double tol, int max_iter);
+/* mc's sub-step control after a (sub)step that converged (ok) or not, the one a size longer
+ * than the sub-step before it (grew): fd->mc_h, the next one's fraction of a step (halved on a
+ * failure; doubled after fd->mc_wait converged in a row), and mc_wait (doubled when a longer
+ * one fails, halved when it converges; 1 to 16). twin_fd.c: mc_solve. */
+void tw_mc_next_size(struct tw_fd *fd, int ok, int grew);
 /* The state as built: no displacement, eigenstrain, plastic strain, load; every support in
  * contact. 0 or -EDOM (the factor's update failed). */
 int tw_fd_reset(struct tw_fd *fd);

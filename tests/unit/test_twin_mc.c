@@ -254,6 +254,51 @@ static void coarse_steps_converge_by_halving_to_a_tolerance_free_answer(void **s
 	tw_fd_free(&fd);
 }
 
+/*
+ * The sub-step control: a failure halves the sub-step; a longer one is tried after mc_wait
+ * sub-steps have converged in a row, and each time it fails the wait doubles (to 16), so a
+ * step that hovers at the tolerance (the −20 °C program, README) goes at the size that
+ * converges instead of failing the longer one every other sub-step; a longer one that
+ * converges halves the wait again, and the size reached is the next step's start.
+ */
+static void sub_steps_wait_longer_each_time_a_longer_one_fails(void **state)
+{
+	struct tw_fd fd = {0};
+	int grew;
+
+	(void)state;
+	fd.mc_h = 1, fd.mc_wait = 1;
+	tw_mc_next_size(&fd, 0, 0); /* the whole step fails */
+	assert_true(fd.mc_h == 0.5);
+	assert_int_equal(fd.mc_wait, 1);
+	tw_mc_next_size(&fd, 1, 0); /* a half converges: the next is tried whole */
+	assert_true(fd.mc_h == 1);
+	/* it fails again: the wait doubles, twice as many halves before the next try */
+	for (int round = 1; round <= 5; round++) {
+		int need = 1 << round > 16 ? 16 : 1 << round;
+
+		tw_mc_next_size(&fd, 0, 1);
+		assert_true(fd.mc_h == 0.5);
+		assert_int_equal(fd.mc_wait, need);
+		for (int k = 1; k < need; k++) {
+			tw_mc_next_size(&fd, 1, 0);
+			assert_true(fd.mc_h == 0.5);
+		}
+		tw_mc_next_size(&fd, 1, 0);
+		assert_true(fd.mc_h == 1);
+	}
+	/* the longer one converges at last: the wait halves, the size stays */
+	grew = 1;
+	tw_mc_next_size(&fd, 1, grew);
+	assert_int_equal(fd.mc_wait, 8);
+	assert_true(fd.mc_h == 1);
+	/* a failure at a size reached by halving (not a longer try) leaves the wait */
+	tw_mc_next_size(&fd, 0, 0);
+	tw_mc_next_size(&fd, 0, 0);
+	assert_true(fd.mc_h == 0.25);
+	assert_int_equal(fd.mc_wait, 8);
+}
+
 int main(void)
 {
 	const struct CMUnitTest tests[] = {
@@ -262,6 +307,7 @@ int main(void)
 		cmocka_unit_test(elastic_trial_stays),
 		cmocka_unit_test(cooled_composite_yields_along_the_interface_in_equilibrium),
 		cmocka_unit_test(coarse_steps_converge_by_halving_to_a_tolerance_free_answer),
+		cmocka_unit_test(sub_steps_wait_longer_each_time_a_longer_one_fails),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
 }
