@@ -88,6 +88,6 @@ for tw in quick lin; do
 	o=$(./build/tcrig diagnose "$tmp/d-$tw.h5" -c "$tmp/$tw.conf" --json --quiet)
 	echo "$o" | /usr/bin/python3 -c 'import json,sys
 d=json.load(sys.stdin); tw=sys.argv[1]
-what={"quick":"the quick twin (linear gravel, 12.5 mm zones, 120 s heat steps)","lin":"the twin at its default resolution (5 mm zones), linear gravel, sensitivities at 12.5 mm"}[tw]
+what={"quick":"the quick twin (linear gravel, 12.5 mm zones, 120 s heat steps)","lin":"the twin at its default resolution (5 mm zones, the composite 10 x 10 x 5 mm), linear gravel, sensitivities at 12.5 mm"}[tw]
 print("diagnose: 9-hour session at 1 Hz, all %d candidates, %s: %.1f s wall, %d twin runs (%d for sensitivities), missing %s" % (len(d["candidates"]), what, d["wall_s"], d["twin_runs"], d["twin_runs_fd"], ",".join(d["missing"]) or "none"))' "$tw"
 done
