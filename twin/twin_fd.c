@@ -696,19 +696,24 @@ static int plastic_solve(struct tw_fd *fd)
  * earlier when it has stalled: MC_STALL iterations (after the first MC_START) without the
  * ratio falling below 0.95 of the best so far (a yield set cycling, or wandering at a ratio just above the tolerance while
  * hundreds of zones unload: seen at the end of the ramp, where 100 iterations did not get
- * there and the halves then converged in 3–8). Returns 1 converged, 0 not, or a negative
+ * there and the halves then converged in 3–8), or, where the (sub)step can still be halved
+ * (can_halve), when the ratio has risen MC_RISE iterations in a row: the fixed point repels
+ * the iteration there (the −20 °C program's hold, README), and waiting out the stall watch
+ * only made a failure cost 20 solves instead of 4. Returns 1 converged, 0 not, or a negative
  * error; *iters, the solves made; *ratio, the last ratio.
  */
 #define MC_START 4  /* the iterations before the stall watch starts */
 #define MC_STALL 16 /* iterations without progress that make a stall */
+#define MC_RISE 3   /* iterations of a rising ratio that make a repelled iteration */
 
-static int mc_iterate(struct tw_fd *fd, double tol, int max_iter, int *iters, double *ratio)
+static int mc_iterate(struct tw_fd *fd, double tol, int max_iter, int can_halve, int *iters,
+		      double *ratio)
 {
 	size_t n6 = (size_t)fd->nzone * 6;
 	double *ep_new = fd->mc_buf + 2 * n6, *r_prev = fd->mc_buf + 3 * n6;
 	double *ep0 = fd->mc_buf + 4 * n6 + 2 * (size_t)fd->nzone;
-	double best = HUGE_VAL, omega = 1.0;
-	int it = 0, have_prev = 0, rc, since = 0, whole;
+	double best = HUGE_VAL, omega = 1.0, last = HUGE_VAL;
+	int it = 0, have_prev = 0, rc, since = 0, whole, rises = 0;
 
 	memcpy(fd->ep, fd->ep_old, n6 * sizeof(double));
 	*ratio = HUGE_VAL;
@@ -740,6 +745,11 @@ static int mc_iterate(struct tw_fd *fd, double tol, int max_iter, int *iters, do
 			return 1;
 		}
 		if (it >= max_iter)
+			break;
+		/* repelled? the ratio rising MC_RISE iterations in a row */
+		rises = *ratio > last ? rises + 1 : 0;
+		last = *ratio;
+		if (rises >= MC_RISE && can_halve)
 			break;
 		/* stalled? */
 		if (it <= MC_START) {
@@ -841,7 +851,7 @@ static int mc_solve(struct tw_fd *fd, double tol, int max_iter)
 			fd->eps[z] = eps_c[z] + b * (eps_t[z] - eps_c[z]);
 		for (size_t i = 0; i < n6; i++)
 			fd->xeig[i] = xeig_c[i] + b * (xeig_t[i] - xeig_c[i]);
-		ok = mc_iterate(fd, tol, max_iter, &iters, &ratio);
+		ok = mc_iterate(fd, tol, max_iter, h > finest, &iters, &ratio);
 		if (ok < 0)
 			return ok;
 		total += iters;
