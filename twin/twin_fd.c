@@ -868,11 +868,15 @@ static int mc_solve(struct tw_fd *fd, double tol, int max_iter)
 		if (!ok)
 			fd->mc_unconverged++;
 		fd->mc_worst = fmax(fd->mc_worst, ok ? fmin(ratio, tol) : ratio);
-		/* the final displacements for the plastic strains reached; committed */
-		rc = elastic_solve(fd, max_iter);
-		if (rc < 0)
-			return rc;
-		total += rc;
+		/* the final displacements for the plastic strains reached, at the step's end; a
+		 * sub-step short of it is committed as it stands: the next one's first iteration
+		 * solves for the plastic strains committed, whatever the displacements before */
+		if (b >= 1) {
+			rc = elastic_solve(fd, max_iter);
+			if (rc < 0)
+				return rc;
+			total += rc;
+		}
 		memcpy(fd->ep_old, fd->ep, n6 * sizeof(double));
 		if (b < 1)
 			fd->mc_substeps++;
