@@ -83,6 +83,18 @@ static int count_div(double len, double h, const char *what)
 	return n;
 }
 
+/* mc's counts since the reset and its sub-step control as at the start: whole steps. */
+static void mc_counters_reset(struct tw_fd *fd)
+{
+	fd->mc_worst = 0;
+	fd->mc_unconverged = 0;
+	fd->mc_halvings = 0;
+	fd->mc_substeps = 0;
+	fd->mc_h = 1;
+	fd->mc_wait = 1;
+	fd->mc_streak = 0;
+}
+
 int tw_fd_build(struct tw_fd *fd, const struct tw_fd_params *p)
 {
 	double Lx = p->quarter ? p->L / 2 : p->L, Wy = p->quarter ? p->W / 2 : p->W;
@@ -307,8 +319,7 @@ int tw_fd_build(struct tw_fd *fd, const struct tw_fd_params *p)
 	fd->sp.simplicial = fd->nsup > 0;
 	fd->debug = getenv("TCRIG_TWIN_DEBUG") != NULL;
 	fd->mc_max_halvings = TW_MC_MAX_HALVINGS;
-	fd->mc_h = 1;
-	fd->mc_wait = 1;
+	mc_counters_reset(fd);
 	if (rc >= 0)
 		rc = tw_sp_build(&fd->sp, fd->neq, tr.r, tr.c, tr.v, tr.n);
 	if (rc >= 0 && !p->no_factor)
@@ -436,13 +447,7 @@ int tw_fd_reset(struct tw_fd *fd)
 	if (fd->mc_buf)
 		memset(fd->mc_buf, 0, ((size_t)fd->nzone * 32) * sizeof(double));
 	fd->sup_hist = 0;
-	fd->mc_worst = 0;
-	fd->mc_unconverged = 0;
-	fd->mc_halvings = 0;
-	fd->mc_substeps = 0;
-	fd->mc_h = 1;
-	fd->mc_wait = 1;
-	fd->mc_streak = 0;
+	mc_counters_reset(fd);
 	/* every support back in contact, as built (and the factor with them): the contacts a
 	 * run ended with are not the next run's start */
 	for (int s = 0; s < fd->nsup; s++)
