@@ -261,11 +261,17 @@ static void print_human(const struct tc_config *cfg, const struct tc_twin_info *
 		printf("  DEM: %d interlayer bonds (largest stress carried %.3g MPa), worst "
 		       "unbalanced-force ratio of a step %.2g, packing %s\n",
 		       info->bonds, info->max_bond_MPa, info->worst_ratio, info->packing);
-	if (info->gravel == TC_GRAVEL_MC)
+	if (info->gravel == TC_GRAVEL_MC && info->max_halvings > 0)
 		printf("  mc: worst unbalanced-force ratio of a step %.2g, %d (sub)step%s halved "
-		       "for not converging, %d left above the tolerance at the finest sub-step\n",
+		       "for not converging, %d left above the tolerance at the finest sub-step "
+		       "(1/%d)\n",
 		       info->worst_ratio, info->halvings, info->halvings == 1 ? "" : "s",
-		       info->unconverged);
+		       info->unconverged, 1 << info->max_halvings);
+	else if (info->gravel == TC_GRAVEL_MC)
+		printf("  mc: worst unbalanced-force ratio of a step %.2g, %d step%s accepted "
+		       "above the tolerance, their iteration stalled (mc_max_halvings = 0: none "
+		       "halved)\n",
+		       info->worst_ratio, info->unconverged, info->unconverged == 1 ? "" : "s");
 }
 
 static void print_json(const struct tc_config *cfg, const struct tc_twin_info *info,

@@ -130,6 +130,7 @@ struct tc_twin_info {
 	double worst_ratio;	/* DEM, mc: the largest unbalanced-force ratio a step ended with */
 	int unconverged;	/* mc: (sub)steps accepted above the tolerance at the finest sub-step */
 	int halvings;		/* mc: (sub)steps halved for not converging */
+	int max_halvings;	/* mc: twin.conf's mc_max_halvings (the finest sub-step 1/2^this) */
 	double max_bond_MPa;	/* DEM: the largest stress an interlayer bond has carried */
 };
 

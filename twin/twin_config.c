@@ -578,7 +578,7 @@ int tw_cfg_load(struct tw_cfg *c, const struct tc_config *rig, const struct tc_t
 	CHK(tc_cfg_number(&cx, tw, "dem_tolerance", 0, 2e-3, 1e-9, 0.5, "", &c->dem_tol));
 	CHK(tc_cfg_number(&cx, tw, "dem_max_iterations", 0, 40, 1, 1e6, "", &v));
 	c->dem_max_iter = (int)v;
-	CHK(tc_cfg_number(&cx, tw, "mc_max_halvings", 0, TW_MC_MAX_HALVINGS, 0, 10, "", &v));
+	CHK(tc_cfg_number(&cx, tw, "mc_max_halvings", 0, TW_MC_HALVINGS_DEFAULT, 0, 10, "", &v));
 	c->mc_max_halvings = (int)v;
 	CHK(tc_cfg_number(&cx, tw, "threads", 0, 2, 1, 2, "", &v));
 	c->threads = (int)v;

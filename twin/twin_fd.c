@@ -318,7 +318,7 @@ int tw_fd_build(struct tw_fd *fd, const struct tw_fd_params *p)
 		rc = tw_sp_init(&fd->sp);
 	fd->sp.simplicial = fd->nsup > 0;
 	fd->debug = getenv("TCRIG_TWIN_DEBUG") != NULL;
-	fd->mc_max_halvings = TW_MC_MAX_HALVINGS;
+	fd->mc_max_halvings = TW_MC_HALVINGS_DEFAULT;
 	mc_counters_reset(fd);
 	if (rc >= 0)
 		rc = tw_sp_build(&fd->sp, fd->neq, tr.r, tr.c, tr.v, tr.n);
@@ -802,16 +802,18 @@ static int mc_iterate(struct tw_fd *fd, double tol, int max_iter, int can_halve,
  * mc: the step from the committed state (the last step's loads and plastic strains) to the
  * loads now in fd, in sub-steps: a (sub)step whose iteration does not converge is halved and
  * tried again from the committed state (the loads in between taken linearly), down to
- * 1/2^mc_max_halvings of the step (twin.conf's mc_max_halvings, 6 by default), where it is
- * accepted as it stands and counted (mc_unconverged); each one that converges is committed.
+ * 1/2^mc_max_halvings of the step (twin.conf's mc_max_halvings; 0, no halving, by default),
+ * where it is accepted as it stands and counted (mc_unconverged); each one that converges is
+ * committed.
  * A sub-step twice as long is tried after mc_wait of them have converged in a row: one at
  * first, twice as many each time the longer one fails, half as many each time it converges
  * (MC_WAIT_MAX at most); the size reached carries into the next step. Where the iteration
  * hovers at the tolerance (the −20 °C program's tension cut-off, README), every step then
  * goes at its finest sub-step without failing the longer ones over and over (each failure
- * costs a stalled iteration, ~20 solves). The plastic strain follows the path, so the
- * sub-steps are the integration's, not an iteration's: a finer one moves the answer by the
- * path's effect only.
+ * costs a stalled iteration, ~20 solves). There, though, each committed sub-step is one more
+ * iteration of a slowly contracting fixed point as much as a finer path, and the answer moves
+ * with the halvings allowed (README: how far mc's answer is known); halving pays where steps
+ * are coarse and the iteration cycles well above the tolerance.
  */
 #define MC_WAIT_MAX 16
 

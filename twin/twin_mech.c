@@ -420,6 +420,7 @@ void tw_mech_info(const struct tw_specimen *sp, struct tc_twin_info *info)
 		info->worst_ratio = me->fd.mc_worst;
 		info->unconverged = me->fd.mc_unconverged;
 		info->halvings = me->fd.mc_halvings;
+		info->max_halvings = me->fd.mc_max_halvings;
 	}
 }
 

@@ -120,8 +120,12 @@ static double yield_fn(const double s[6])
 	return fmax(hi - lo + (hi + lo) * sin(PHI) - 2 * COH * cos(PHI), hi - T_CUT);
 }
 
+/* The halvings the convergence tests allow (twin.conf's mc_max_halvings; the twin's default
+ * is none, README): this composite's iteration converges to 1e-8 where it may halve. */
+#define TEST_HALVINGS 6
+
 /* The unit composite: a quarter of the 260 × 100 × 50 mm beam on 50 mm of RIG.md's gravel,
- * 12.5 mm zones, the tack coat's springs between them. */
+ * 12.5 mm zones, the tack coat's springs between them; halving allowed (TEST_HALVINGS). */
 static void build_composite(struct tw_fd *fd)
 {
 	struct tw_fd_params p = {0};
@@ -135,6 +139,8 @@ static void build_composite(struct tw_fd *fd)
 	assert_int_equal(tw_fd_build(fd, &p), 0);
 	fd->mc = 1;
 	fd->mc_G = G_G, fd->mc_K = K_G, fd->mc_phi = PHI, fd->mc_c = COH, fd->mc_t = T_CUT;
+	assert_int_equal(fd->mc_max_halvings, TW_MC_HALVINGS_DEFAULT);
+	fd->mc_max_halvings = TEST_HALVINGS;
 }
 
 /* The beam cooled by 30 °C at 38e-6/°C, the gravel at 8e-6/°C, in n equal steps (the plastic
@@ -230,10 +236,11 @@ static void coarse_steps_converge_by_halving_to_a_tolerance_free_answer(void **s
 	assert_int_equal(fd.mc_unconverged, 0);
 	assert_true(fd.mc_halvings > 0);
 	assert_true(fd.mc_worst <= 1e-5);
-	/* twin.conf's mc_max_halvings = 0: the same steps taken whole, each accepted as it stands
-	 * and counted, none halved */
+	/* mc_max_halvings = 0 (the twin's default): the same steps taken whole, each accepted as
+	 * it stands and counted, none halved */
 	tw_fd_reset(&fd);
-	fd.mc_max_halvings = 0;
+	fd.mc_max_halvings = TW_MC_HALVINGS_DEFAULT;
+	assert_int_equal(fd.mc_max_halvings, 0);
 	cool_composite(&fd, 10, 1e-5, 60, g_capped);
 	assert_int_equal(fd.mc_halvings, 0);
 	assert_true(fd.mc_unconverged > 0);
@@ -241,7 +248,7 @@ static void coarse_steps_converge_by_halving_to_a_tolerance_free_answer(void **s
 	print_message("  unhalved: %d of 10 steps above the tolerance (worst ratio %.2g), gauges "
 		      "%+.2f %%, %+.2f %% from the 0.5 °C path\n", fd.mc_unconverged, fd.mc_worst,
 		      100 * (g_capped[0] / g_fine[0] - 1), 100 * (g_capped[1] / g_fine[1] - 1));
-	fd.mc_max_halvings = TW_MC_MAX_HALVINGS;
+	fd.mc_max_halvings = TEST_HALVINGS;
 	tw_fd_reset(&fd);
 	cool_composite(&fd, 10, 1e-7, 1000, g_tight);
 	assert_int_equal(fd.mc_unconverged, 0);
