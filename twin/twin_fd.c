@@ -703,7 +703,7 @@ static int plastic_solve(struct tw_fd *fd)
  * hundreds of zones unload: seen at the end of the ramp, where 100 iterations did not get
  * there and the halves then converged in 3–8), or, where the (sub)step can still be halved
  * (can_halve), when the ratio has risen MC_RISE iterations in a row: the fixed point repels
- * the iteration there (the −20 °C program's hold, README), and waiting out the stall watch
+ * the iteration there (the −20 °C program's hold, twin/MC.md), and waiting out the stall watch
  * only made a failure cost 20 solves instead of 4. Returns 1 converged, 0 not, or a negative
  * error; *iters, the solves made; *ratio, the last ratio.
  */
@@ -808,7 +808,7 @@ static int mc_iterate(struct tw_fd *fd, double tol, int max_iter, int can_halve,
  * A sub-step twice as long is tried after mc_wait of them have converged in a row: one at
  * first, twice as many each time the longer one fails, half as many each time it converges
  * (MC_WAIT_MAX at most); the size reached carries into the next step. Where the iteration
- * hovers at the tolerance (the −20 °C program's tension cut-off, README), every step then
+ * hovers at the tolerance (the −20 °C program's tension cut-off, twin/MC.md), every step then
  * goes at its finest sub-step without failing the longer ones over and over (each failure
  * costs a stalled iteration, ~20 solves). There, though, each committed sub-step is one more
  * iteration of a slowly contracting fixed point as much as a finer path, and the answer moves
