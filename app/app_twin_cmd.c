@@ -269,8 +269,8 @@ static void print_human(const struct tc_config *cfg, const struct tc_twin_info *
 		       info->unconverged, 1 << info->max_halvings);
 	else if (info->gravel == TC_GRAVEL_MC)
 		printf("  mc: worst unbalanced-force ratio of a step %.2g, %d step%s accepted "
-		       "above the tolerance, their iteration stalled (mc_max_halvings = 0: none "
-		       "halved)\n",
+		       "above the tolerance, stalled or at max_iterations (mc_max_halvings = 0: "
+		       "none halved)\n",
 		       info->worst_ratio, info->unconverged, info->unconverged == 1 ? "" : "s");
 }
 

@@ -105,6 +105,24 @@ class TwinCommand(TempDirTest):
             self.assertEqual(coarse["alpha"][g], fine["alpha"][g], g)
         self.assertAlmostEqual(coarse["R"], fine["R"], delta=1e-3)
 
+    def test_mc_halves_no_step_by_default_and_says_so(self):
+        """The shipped twin.conf halves no mc step (mc_max_halvings = 0: README, how far mc's
+        answer is known) and the summary line says so; with halvings allowed it names the
+        finest sub-step and counts what it halved. 10 -> 0 °C, where a few steps stall."""
+        p = self.twin("--gravel", "mc", "--final", "0")
+        m = re.search(r"mc: worst unbalanced-force ratio of a step [\d.e-]+, (\d+) steps? "
+                      r"accepted above the tolerance, stalled or at max_iterations "
+                      r"\(mc_max_halvings = 0: none halved\)", p.stdout)
+        self.assertIsNotNone(m, p.stdout)
+        self.assertGreater(int(m.group(1)), 0)
+        self.edit("twin.conf", "mc_max_halvings = 0;", "mc_max_halvings = 2;")
+        p = self.twin("--gravel", "mc", "--final", "0")
+        m = re.search(r"mc: worst unbalanced-force ratio of a step [\d.e-]+, (\d+) \(sub\)steps? "
+                      r"halved for not converging, \d+ left above the tolerance at the finest "
+                      r"sub-step \(1/4\)", p.stdout)
+        self.assertIsNotNone(m, p.stdout)
+        self.assertGreater(int(m.group(1)), 0)
+
     def test_adaptive_steps_keep_the_fixed_steps_alpha(self):
         """The mechanics steps follow the error of the values carried between them: α and R as
         with the configured fixed steps (step_tolerance_ue = 0) within 0.1 %, in fewer steps."""
