@@ -236,11 +236,10 @@ static void coarse_steps_converge_by_halving_to_a_tolerance_free_answer(void **s
 	assert_int_equal(fd.mc_unconverged, 0);
 	assert_true(fd.mc_halvings > 0);
 	assert_true(fd.mc_worst <= 1e-5);
-	/* mc_max_halvings = 0 (the twin's default): the same steps taken whole, each accepted as
-	 * it stands and counted, none halved */
+	/* mc_max_halvings = 0 (the twin's default, test_twin.py): the same steps taken whole,
+	 * each accepted as it stands and counted, none halved */
 	tw_fd_reset(&fd);
-	fd.mc_max_halvings = TW_MC_HALVINGS_DEFAULT;
-	assert_int_equal(fd.mc_max_halvings, 0);
+	fd.mc_max_halvings = 0;
 	cool_composite(&fd, 10, 1e-5, 60, g_capped);
 	assert_int_equal(fd.mc_halvings, 0);
 	assert_true(fd.mc_unconverged > 0);
@@ -264,7 +263,7 @@ static void coarse_steps_converge_by_halving_to_a_tolerance_free_answer(void **s
 /*
  * The sub-step control: a failure halves the sub-step; a longer one is tried after mc_wait
  * sub-steps have converged in a row, and each time it fails the wait doubles (to 16), so a
- * step that hovers at the tolerance (the −20 °C program, README) goes at the size that
+ * step that hovers at the tolerance (the −20 °C program, twin/MC.md) goes at the size that
  * converges instead of failing the longer one every other sub-step; a longer one that
  * converges halves the wait again, and the size reached is the next step's start.
  */
