@@ -109,19 +109,19 @@ class TwinCommand(TempDirTest):
         """The shipped twin.conf halves no mc step (mc_max_halvings = 0: README, how far mc's
         answer is known) and the summary line says so; with halvings allowed it names the
         finest sub-step and counts what it halved. 10 -> 0 °C, where a few steps stall."""
-        p = self.twin("--gravel", "mc", "--final", "0")
-        m = re.search(r"mc: worst unbalanced-force ratio of a step [\d.e-]+, (\d+) steps? "
-                      r"accepted above the tolerance, stalled or at max_iterations "
-                      r"\(mc_max_halvings = 0: none halved\)", p.stdout)
-        self.assertIsNotNone(m, p.stdout)
-        self.assertGreater(int(m.group(1)), 0)
+        def counted(summary):
+            """The count the mc summary line (after its worst ratio) starts with."""
+            out = self.twin("--gravel", "mc", "--final", "0").stdout
+            m = re.search(r"mc: worst unbalanced-force ratio of a step [\d.e-]+, (\d+) " +
+                          summary, out)
+            self.assertIsNotNone(m, out)
+            return int(m.group(1))
+
+        self.assertGreater(counted(r"steps? accepted above the tolerance, stalled or at "
+                                   r"max_iterations \(mc_max_halvings = 0: none halved\)"), 0)
         self.edit("twin.conf", "mc_max_halvings = 0;", "mc_max_halvings = 2;")
-        p = self.twin("--gravel", "mc", "--final", "0")
-        m = re.search(r"mc: worst unbalanced-force ratio of a step [\d.e-]+, (\d+) \(sub\)steps? "
-                      r"halved for not converging, \d+ left above the tolerance at the finest "
-                      r"sub-step \(1/4\)", p.stdout)
-        self.assertIsNotNone(m, p.stdout)
-        self.assertGreater(int(m.group(1)), 0)
+        self.assertGreater(counted(r"\(sub\)steps? halved for not converging, \d+ left above "
+                                   r"the tolerance at the finest sub-step \(1/4\)"), 0)
 
     def test_adaptive_steps_keep_the_fixed_steps_alpha(self):
         """The mechanics steps follow the error of the values carried between them: α and R as
