@@ -29,6 +29,23 @@ static void blas_one_thread(void)
 		set(1);
 }
 
+/*
+ * The orderings the analysis tries, keeping the one of the fewest flops: AMD, METIS, and
+ * nested dissection down to parts of 4 without CAMD on them. CHOLMOD's default tries METIS only
+ * where AMD's factor is dense; for the composite (beam on the gravel block, 4872 equations) the
+ * last gives a factor of 0.90 M entries against AMD's 1.01 M, and mc's solves, nearly all its
+ * time, scale with it: the −20 °C program's mechanics 1.39 s against 1.69 s.
+ */
+static void choose_orderings(cholmod_common *cm)
+{
+	cm->nmethods = 3;
+	cm->method[0].ordering = CHOLMOD_AMD;
+	cm->method[1].ordering = CHOLMOD_METIS;
+	cm->method[2].ordering = CHOLMOD_NESDIS;
+	cm->method[2].nd_small = 4;
+	cm->method[2].nd_camd = 0;
+}
+
 int tw_trip_add(struct tw_trip *t, int r, int c, double v)
 {
 	if (t->n == t->cap) {
@@ -101,6 +118,7 @@ int tw_sp_build(struct tw_sparse *s, int n, const int *r, const int *c, const do
 	s->n = n;
 	if (s->L)
 		cholmod_free_factor(&s->L, &s->cm);
+	choose_orderings(&s->cm);
 	s->L = cholmod_analyze(s->A, &s->cm);
 	if (!s->L)
 		return tc_err(-ENOMEM, "twin: cannot analyse a %d-equation system", n);
