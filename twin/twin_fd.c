@@ -435,8 +435,6 @@ static int support_commit(struct tw_fd *fd, int non, int noff)
 
 int tw_fd_reset(struct tw_fd *fd)
 {
-	int non = 0, noff = 0;
-
 	memset(fd->u, 0, (size_t)fd->neq * sizeof(double));
 	memset(fd->eps, 0, (size_t)fd->nzone * sizeof(double));
 	memset(fd->ep, 0, (size_t)fd->nzone * 6 * sizeof(double));
@@ -448,12 +446,12 @@ int tw_fd_reset(struct tw_fd *fd)
 		memset(fd->mc_buf, 0, ((size_t)fd->nzone * 32) * sizeof(double));
 	fd->sup_hist = 0;
 	mc_counters_reset(fd);
-	/* every support back in contact, as built (and the factor with them): the contacts a
-	 * run ended with are not the next run's start */
+	/* every support back in contact, as built, and the factor with them: the contacts a run
+	 * ended with are not the next run's start. The factor as built, not the run's updated
+	 * back: that one is off in its last bits, and a run after it would not repeat the first */
 	for (int s = 0; s < fd->nsup; s++)
-		if (!fd->sup_on[s])
-			support_flip(fd, s, 1, &non, &noff);
-	return support_commit(fd, non, noff) < 0 ? -EDOM : 0;
+		fd->sup_on[s] = 1;
+	return tw_sp_restore(&fd->sp) < 0 ? -ENOMEM : 0;
 }
 
 /* Updates the supports' active set from the displacements; the number changed. */

@@ -105,6 +105,9 @@ struct tw_sparse {
 	int *iperm;
 	int simplicial; /* set before tw_sp_build: a factor that tw_sp_diag_update can modify */
 	int converted;	/* the factor was made supernodal and converted to simplicial LDLᵀ */
+	/* a simplicial factor and the matrix's values as factored, for tw_sp_restore */
+	cholmod_factor *L0;
+	double *Ax0;
 };
 
 int tw_sp_init(struct tw_sparse *s);
@@ -113,6 +116,10 @@ int tw_sp_build(struct tw_sparse *s, int n, const int *r, const int *c, const do
 /* Address of A(j, j), for changing a diagonal (then refactor). */
 double *tw_sp_diag(struct tw_sparse *s, int j);
 int tw_sp_factor(struct tw_sparse *s);
+/* Back to the matrix and the factor of the last tw_sp_factor, exactly, whatever
+ * tw_sp_diag_update and tw_sp_diag changed since (an update and its downdate leave the factor
+ * off in its last bits, and a diagonal k added and taken away the matrix). */
+int tw_sp_restore(struct tw_sparse *s);
 /* L Lᵀ := A + k Σ e_j e_jᵀ over the m equations j[] (k may be negative), without refactoring
  * (simplicial factors): one rank-m update; A's own diagonal is the caller's to change. */
 int tw_sp_diag_update(struct tw_sparse *s, const int *j, int m, double k);

@@ -3,7 +3,7 @@
  * mechanics, with CHOLMOD (SuiteSparse): a matrix is assembled once from triplets, analysed and
  * factored once (supernodal), and then solved many times (one solve per equilibrium iteration);
  * changes of diagonal values (supports coming into or out of contact) are a low-rank update of
- * the factor, kept simplicial for that.
+ * the factor, kept simplicial for that, and a copy of it as factored to go back to exactly.
  */
 #include "twin_internal.h"
 
@@ -141,6 +141,22 @@ double *tw_sp_diag(struct tw_sparse *s, int j)
 	return NULL;
 }
 
+/* The snapshot tw_sp_restore goes back to: copies of the factor and the matrix's values. */
+static int keep_factored(struct tw_sparse *s)
+{
+	size_t nz = cholmod_nnz(s->A, &s->cm);
+
+	if (s->L0)
+		cholmod_free_factor(&s->L0, &s->cm);
+	free(s->Ax0);
+	s->L0 = cholmod_copy_factor(s->L, &s->cm);
+	s->Ax0 = malloc(nz * sizeof(double));
+	if (!s->L0 || !s->Ax0)
+		return tc_err(-ENOMEM, "twin: out of memory keeping a factor");
+	memcpy(s->Ax0, s->A->x, nz * sizeof(double));
+	return 0;
+}
+
 int tw_sp_factor(struct tw_sparse *s)
 {
 	if (s->converted) {
@@ -162,7 +178,23 @@ int tw_sp_factor(struct tw_sparse *s)
 		if (!cholmod_change_factor(CHOLMOD_REAL, 0, 0, 1, 1, s->L, &s->cm))
 			return tc_err(-ENOMEM, "twin: out of memory converting a factor");
 		s->converted = 1;
+		return keep_factored(s);
 	}
+	return 0;
+}
+
+int tw_sp_restore(struct tw_sparse *s)
+{
+	cholmod_factor *L;
+
+	if (!s->L0)
+		return 0;
+	L = cholmod_copy_factor(s->L0, &s->cm);
+	if (!L)
+		return tc_err(-ENOMEM, "twin: out of memory restoring a factor");
+	cholmod_free_factor(&s->L, &s->cm);
+	s->L = L;
+	memcpy(s->A->x, s->Ax0, cholmod_nnz(s->A, &s->cm) * sizeof(double));
 	return 0;
 }
 
@@ -291,6 +323,9 @@ void tw_sp_free(struct tw_sparse *s)
 		return;
 	cholmod_free_sparse(&s->A, &s->cm);
 	cholmod_free_factor(&s->L, &s->cm);
+	cholmod_free_factor(&s->L0, &s->cm);
+	free(s->Ax0);
+	s->Ax0 = NULL;
 	cholmod_free_dense(&s->X, &s->cm);
 	cholmod_free_dense(&s->B, &s->cm);
 	cholmod_free_dense(&s->Y, &s->cm);
