@@ -530,8 +530,8 @@ struct tw_model {
 	pthread_mutex_t mu;
 	pthread_cond_t cv_go, cv_done;
 	int go_gen, done_count, quit;
-	int work_sp[3];
-	int nwork;
+	void (*job)(void *); /* the worker's next job, and its argument */
+	void *job_arg;
 	struct tw_packing pack;
 	int have_pack;
 };

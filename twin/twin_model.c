@@ -6,10 +6,12 @@
  * histories run with α and R computed as the rig computes them.
  *
  * The specimens do not interact: each runs its own heat and mechanics, the composite on a
- * worker thread beside the beams.
+ * worker thread beside the beams; a whole history, known in advance, runs so from its start to
+ * its end without waiting for the other at each heat step (run_parallel).
  */
 #include "twin_internal.h"
 
+#include <stdatomic.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -441,23 +443,53 @@ static void *worker(void *arg)
 
 	pthread_mutex_lock(&m->mu);
 	for (;;) {
+		void (*job)(void *);
+		void *job_arg;
+
 		while (m->go_gen == seen && !m->quit)
 			pthread_cond_wait(&m->cv_go, &m->mu);
 		if (m->quit)
 			break;
 		seen = m->go_gen;
+		job = m->job;
+		job_arg = m->job_arg;
 		pthread_mutex_unlock(&m->mu);
-		{
-			struct tw_specimen *sp = &m->sp[m->work_sp[0]];
-
-			sp->rc = specimen_advance(sp, m->t_th, m->t, m->air);
-		}
+		job(job_arg);
 		pthread_mutex_lock(&m->mu);
 		m->done_count++;
 		pthread_cond_signal(&m->cv_done);
 	}
 	pthread_mutex_unlock(&m->mu);
 	return NULL;
+}
+
+/* Hands job(arg) to the worker thread; worker_wait waits for it to end. */
+static void worker_start(struct tw_model *m, void (*job)(void *), void *arg)
+{
+	pthread_mutex_lock(&m->mu);
+	m->job = job;
+	m->job_arg = arg;
+	m->done_count = 0;
+	m->go_gen++;
+	pthread_cond_signal(&m->cv_go);
+	pthread_mutex_unlock(&m->mu);
+}
+
+static void worker_wait(struct tw_model *m)
+{
+	pthread_mutex_lock(&m->mu);
+	while (m->done_count == 0)
+		pthread_cond_wait(&m->cv_done, &m->mu);
+	pthread_mutex_unlock(&m->mu);
+}
+
+/* The worker's part of tc_twin_advance: the composite's heat and mechanics up to m->t. */
+static void advance_job(void *arg)
+{
+	struct tw_specimen *sp = arg;
+	const struct tw_model *m = sp->model;
+
+	sp->rc = specimen_advance(sp, m->t_th, m->t, m->air);
 }
 
 /* ---- the model ---------------------------------------------------------------------------- */
@@ -632,25 +664,15 @@ int tc_twin_advance(struct tc_twin_model *tw, double t, double air)
 		for (int i = 0; i < m->nsp; i++)
 			if (m->sp[i].kind == TW_COMPOSITE)
 				ci = i;
-		if (par && ci >= 0) {
-			pthread_mutex_lock(&m->mu);
-			m->work_sp[0] = ci;
-			m->done_count = 0;
-			m->go_gen++;
-			pthread_cond_signal(&m->cv_go);
-			pthread_mutex_unlock(&m->mu);
-		}
+		if (par && ci >= 0)
+			worker_start(m, advance_job, &m->sp[ci]);
 		for (int i = 0; i < m->nsp; i++) {
 			if (par && i == ci)
 				continue;
 			m->sp[i].rc = specimen_advance(&m->sp[i], m->t_th, t, air);
 		}
-		if (par && ci >= 0) {
-			pthread_mutex_lock(&m->mu);
-			while (m->done_count == 0)
-				pthread_cond_wait(&m->cv_done, &m->mu);
-			pthread_mutex_unlock(&m->mu);
-		}
+		if (par && ci >= 0)
+			worker_wait(m);
 		while (m->t_th + dt <= t + 1e-9)
 			m->t_th += dt;
 		for (int i = 0; i < m->nsp; i++)
@@ -673,40 +695,46 @@ static int top_at_air(const struct tw_specimen *sp)
 	return th->fixed[(size_t)(th->nz - 1) * th->nx * th->ny] != 0;
 }
 
-/* True values at t from the last steps, then what the instruments make of them. */
-static void compute_values(struct tw_model *m, double t, double *v)
+/* One specimen's true values at t: its gauges' strains carried from the last steps and its
+ * sensors' temperatures, both extrapolated from the last thermal step (at t_th), into v and
+ * T_own (each channel's own true temperature) at the specimen's channels. */
+static void specimen_values(const struct tw_specimen *sp, double t, double t_th, double air,
+			    double *v, double *T_own)
 {
-	const struct tc_config *rig = m->rig;
-	double dt_th = m->cfg.thermal_dt, dt_read = t - m->t_last_values;
-	double *T_own = m->last_T_own; /* each channel's own true temperature, for the hooks */
+	double f = (t - t_th) / sp->model->cfg.thermal_dt; /* beyond the last thermal step */
 
-	for (int i = 0; i < rig->nch; i++)
-		v[i] = T_own[i] = NAN;
-	for (int s = 0; s < m->nsp; s++) {
-		struct tw_specimen *sp = &m->sp[s];
-		double f = (t - m->t_th) / dt_th; /* extrapolation beyond the last thermal step */
+	for (int g = 0; g < sp->ng; g++) {
+		double th = sp->theta_now[g] + f * (sp->theta_now[g] - sp->theta_prev[g]);
 
-		for (int g = 0; g < sp->ng; g++) {
-			double th = sp->theta_now[g] + f * (sp->theta_now[g] - sp->theta_prev[g]);
-
-			v[sp->g[g].ch] = carried_value(sp, g, th);
-			T_own[sp->g[g].ch] =
-				sp->T_gauge[g] + f * (sp->T_gauge[g] - sp->T_gauge_prev[g]);
-		}
-		for (int k = 0; k < sp->ns; k++) {
-			double T = sp->T_sensor[k];
-
-			if (sp->s[k].where == 0 && top_at_air(sp))
-				T = m->air; /* the top surface is at the air (no film) */
-			else
-				T += f * (sp->T_sensor[k] - sp->T_sensor_prev[k]);
-			v[sp->s[k].ch] = T_own[sp->s[k].ch] = T;
-		}
+		v[sp->g[g].ch] = carried_value(sp, g, th);
+		T_own[sp->g[g].ch] = sp->T_gauge[g] + f * (sp->T_gauge[g] - sp->T_gauge_prev[g]);
 	}
+	for (int k = 0; k < sp->ns; k++) {
+		double T = sp->T_sensor[k];
+
+		if (sp->s[k].where == 0 && top_at_air(sp))
+			T = air; /* the top surface is at the air (no film) */
+		else
+			T += f * (sp->T_sensor[k] - sp->T_sensor_prev[k]);
+		v[sp->s[k].ch] = T_own[sp->s[k].ch] = T;
+	}
+}
+
+/* The chamber's channels: the air. */
+static void chamber_values(const struct tc_config *rig, double air, double *v, double *T_own)
+{
 	for (int i = 0; i < rig->nch; i++)
 		if (rig->ch[i].kind == TC_CH_TEMPERATURE && strcmp(rig->ch[i].specimen, "chamber") == 0)
-			v[i] = T_own[i] = m->air;
-	/* the measured-value hooks */
+			v[i] = T_own[i] = air;
+}
+
+/* What the instruments make of the true values v at t (dt_read after the last reading): the
+ * effects' measured-value hooks, each channel's state in m->meas_state. */
+static void measured_values(struct tw_model *m, double t, double dt_read, double air, double *v,
+			    const double *T_own)
+{
+	const struct tc_config *rig = m->rig;
+
 	for (int k = 0; k < m->neff; k++) {
 		const struct tc_effect_ops *o = m->eff[k];
 		int e = tc_effect_index(o->name);
@@ -724,7 +752,7 @@ static void compute_values(struct tw_model *m, double t, double *v)
 			r.dt_s = dt_read;
 			/* the instrument's own true temperature: not its partner sensor's, nor a
 			 * reading an earlier hook has changed (a lagging sensor) */
-			r.T_C = isfinite(T_own[i]) ? T_own[i] : m->air;
+			r.T_C = isfinite(T_own[i]) ? T_own[i] : air;
 			r.T0_C = m->T0;
 			r.value = v[i];
 			r.state = m->meas_state + (size_t)i * 64 + 8 * k;
@@ -732,6 +760,20 @@ static void compute_values(struct tw_model *m, double t, double *v)
 			v[i] = r.value;
 		}
 	}
+}
+
+/* True values at t from the last steps, then what the instruments make of them. */
+static void compute_values(struct tw_model *m, double t, double *v)
+{
+	const struct tc_config *rig = m->rig;
+	double *T_own = m->last_T_own;
+
+	for (int i = 0; i < rig->nch; i++)
+		v[i] = T_own[i] = NAN;
+	for (int s = 0; s < m->nsp; s++)
+		specimen_values(&m->sp[s], t, m->t_th, m->air, v, T_own);
+	chamber_values(rig, m->air, v, T_own);
+	measured_values(m, t, t - m->t_last_values, m->air, v, T_own);
 }
 
 void tc_twin_values(const struct tc_twin_model *tw, double *v)
@@ -852,6 +894,121 @@ int tc_twin_run(struct tc_twin_model *tw, const double *t, const double *air, si
 	return tc_twin_run_T(tw, t, air, n, out, NULL, res);
 }
 
+/*
+ * A whole history with the worker thread: the composite runs through every sample on the
+ * worker while the beams and the chamber run on the caller's thread, each part writing its own
+ * specimens' channels of every sample (v and T_own, n × nch); the instruments' hooks then go
+ * through the samples in order. The values are those of tc_twin_advance sample by sample (the
+ * specimens do not interact, and each part takes the same heat steps), without a handoff at
+ * every heat step nor the worker idle while the values are made: the −20 °C program with mc
+ * gravel spent 0.33 s of its 2.1 s so.
+ */
+struct run_part {
+	struct tw_model *m;
+	const double *t, *air; /* the samples' times and (known) air temperatures */
+	size_t n;
+	double *v, *T_own;
+	int sp[3], nsp;	 /* the specimens of this part */
+	int chamber;	 /* and the chamber's channels */
+	double t_th;	 /* the last heat step's time, at the end */
+	int rc;
+	atomic_int *stop; /* the other part has failed */
+};
+
+static void run_part(struct run_part *p)
+{
+	struct tw_model *m = p->m;
+	double dt = m->cfg.thermal_dt, t_th = m->t_th;
+	int nch = m->rig->nch;
+
+	for (size_t i = 0; i < p->n && !atomic_load(p->stop); i++) {
+		double *v = p->v + i * nch, *T_own = p->T_own + i * nch;
+
+		if (t_th + dt <= p->t[i] + 1e-9) {
+			for (int k = 0; k < p->nsp; k++) {
+				struct tw_specimen *sp = &m->sp[p->sp[k]];
+
+				sp->rc = specimen_advance(sp, t_th, p->t[i], p->air[i]);
+				if (sp->rc < 0) {
+					p->rc = sp->rc;
+					atomic_store(p->stop, 1);
+					return;
+				}
+			}
+			while (t_th + dt <= p->t[i] + 1e-9)
+				t_th += dt;
+		}
+		for (int k = 0; k < p->nsp; k++)
+			specimen_values(&m->sp[p->sp[k]], p->t[i], t_th, p->air[i], v, T_own);
+		if (p->chamber)
+			chamber_values(m->rig, p->air[i], v, T_own);
+	}
+	p->t_th = t_th;
+}
+
+static void run_part_job(void *arg)
+{
+	run_part(arg);
+}
+
+static int run_parallel(struct tw_model *m, const double *t, const double *air, size_t n,
+			double *v, double *T_own)
+{
+	int nch = m->rig->nch, rc;
+	double *a = malloc(n * sizeof(double)), t_prev = m->t, a_prev = m->air, t_read;
+	atomic_int stop = 0;
+	struct run_part pw = {.m = m, .t = t, .n = n, .v = v, .T_own = T_own, .stop = &stop};
+	struct run_part pc = pw;
+
+	if (!a)
+		return tc_err(-ENOMEM, "twin: out of memory");
+	for (size_t i = 0; i < n; i++) {
+		if (!(t[i] >= t_prev - 1e-9)) {
+			free(a);
+			return tc_err(-EINVAL, "twin: time went backwards (%g after %g s)", t[i],
+				      t_prev);
+		}
+		t_prev = t[i];
+		a[i] = a_prev = isfinite(air[i]) ? air[i] : a_prev; /* a missing reading: the last */
+	}
+	for (size_t i = 0; i < n * (size_t)nch; i++)
+		v[i] = T_own[i] = NAN;
+	pw.air = pc.air = a;
+	pc.chamber = 1;
+	for (int i = 0; i < m->nsp; i++) {
+		struct run_part *p = m->sp[i].kind == TW_COMPOSITE ? &pw : &pc;
+
+		p->sp[p->nsp++] = i;
+	}
+	worker_start(m, run_part_job, &pw);
+	run_part(&pc);
+	worker_wait(m);
+	rc = pc.rc < 0 ? pc.rc : pw.rc;
+	if (rc >= 0) {
+		t_read = m->t_last_values;
+		for (size_t i = 0; i < n; i++) {
+			measured_values(m, t[i], t[i] - t_read, a[i], v + i * nch, T_own + i * nch);
+			t_read = t[i];
+		}
+		m->t = m->t_last_values = t[n - 1];
+		m->air = a[n - 1];
+		m->t_th = pc.t_th;
+		memcpy(m->last_values, v + (n - 1) * nch, (size_t)nch * sizeof(double));
+		memcpy(m->last_T_own, T_own + (n - 1) * nch, (size_t)nch * sizeof(double));
+	}
+	free(a);
+	return rc;
+}
+
+/* Whether a whole history runs in two parts (run_parallel): the worker and a composite. */
+static int runs_parallel(const struct tw_model *m)
+{
+	for (int i = 0; m->nthr && m->nsp > 1 && i < m->nsp; i++)
+		if (m->sp[i].kind == TW_COMPOSITE)
+			return 1;
+	return 0;
+}
+
 int tc_twin_run_T(struct tc_twin_model *tw, const double *t, const double *air, size_t n,
 		  double *out, double *out_T, struct tc_twin_result *res)
 {
@@ -869,12 +1026,21 @@ int tc_twin_run_T(struct tc_twin_model *tw, const double *t, const double *air, 
 			return tc_err(-ENOMEM, "twin: out of memory");
 	}
 	rc = tc_twin_reset(tw);
-	for (size_t i = 0; i < n && rc >= 0; i++) {
-		rc = tc_twin_advance(tw, t[i], air[i]);
-		if (rc >= 0)
-			tc_twin_values(tw, buf + i * nch);
-		if (rc >= 0 && out_T)
-			tc_twin_instrument_T(tw, out_T + i * nch);
+	if (rc >= 0 && runs_parallel(m)) {
+		double *T_own = out_T ? out_T : malloc(n * (size_t)nch * sizeof(double));
+
+		rc = T_own ? run_parallel(m, t, air, n, buf, T_own)
+			   : tc_err(-ENOMEM, "twin: out of memory");
+		if (T_own != out_T)
+			free(T_own);
+	} else {
+		for (size_t i = 0; i < n && rc >= 0; i++) {
+			rc = tc_twin_advance(tw, t[i], air[i]);
+			if (rc >= 0)
+				tc_twin_values(tw, buf + i * nch);
+			if (rc >= 0 && out_T)
+				tc_twin_instrument_T(tw, out_T + i * nch);
+		}
 	}
 	if (rc >= 0 && res) {
 		double t_end = t[n - 1];

@@ -1,7 +1,12 @@
 /*
- * test_twin_run.c - whole histories run through the twin: a second run of the same model
- * repeats the first bit for bit (the calibration and the diagnosis run one model many times);
- * a history that goes back in time is refused, naming the times.
+ * test_twin_run.c - a whole history run at once (tc_twin_run_T, the composite on the worker
+ * thread through every sample while the beams run beside it, the instruments' hooks after)
+ * gives the values of the same history advanced sample by sample (tc_twin_advance, a handoff
+ * at every heat step), bit for bit: every channel's value and instrument temperature at every
+ * sample, with hooks that keep state from sample to sample (a lagging sensor, a drifting
+ * gauge), a missing air reading, and mc gravel, whose iteration is the worker's long part.
+ * A second run of the same model repeats the first; a history that goes back in time is
+ * refused, naming the times, as sample by sample.
  */
 #include <setjmp.h>
 #include <stdarg.h>
@@ -25,6 +30,7 @@ static void history(const struct tc_config *cfg, double *t, double *air)
 		t[i] = i;
 		air[i] = cfg->program.initial_C - (i < 600 ? 0 : (i - 600) / 120.0);
 	}
+	air[700] = NAN; /* a reading the chamber did not give: the twin keeps the last */
 }
 
 static struct tc_twin_model *create(const struct tc_config *cfg, int threads)
@@ -40,6 +46,61 @@ static struct tc_twin_model *create(const struct tc_config *cfg, int threads)
 	o.quiet = 1;
 	assert_int_equal(tc_twin_create(&tw, cfg, &o), 0);
 	return tw;
+}
+
+static void a_whole_run_gives_the_values_of_sample_by_sample(void **state)
+{
+	struct tc_config cfg;
+	struct tc_twin_model *tw;
+	struct tc_twin_result res;
+	double *t = malloc(N * sizeof(double)), *air = malloc(N * sizeof(double));
+	double *v_run, *T_run, *v_adv, *T_adv;
+	size_t nv;
+	int strain = -1, lagged = 0;
+
+	(void)state;
+	assert_int_equal(tc_config_load(&cfg, "config/rig.conf"), 0);
+	nv = (size_t)N * cfg.nch;
+	v_run = malloc(nv * sizeof(double)), T_run = malloc(nv * sizeof(double));
+	v_adv = malloc(nv * sizeof(double)), T_adv = malloc(nv * sizeof(double));
+	assert_non_null(t), assert_non_null(air), assert_non_null(v_run), assert_non_null(T_run);
+	assert_non_null(v_adv), assert_non_null(T_adv);
+	history(&cfg, t, air);
+
+	tw = create(&cfg, 2);
+	assert_int_equal(tc_twin_run_T(tw, t, air, N, v_run, T_run, &res), 0);
+	assert_int_equal(tc_twin_reset(tw), 0);
+	for (int i = 0; i < N; i++) {
+		assert_int_equal(tc_twin_advance(tw, t[i], air[i]), 0);
+		tc_twin_values(tw, v_adv + (size_t)i * cfg.nch);
+		tc_twin_instrument_T(tw, T_adv + (size_t)i * cfg.nch);
+	}
+	assert_memory_equal(v_run, v_adv, nv * sizeof(double));
+	assert_memory_equal(T_run, T_adv, nv * sizeof(double));
+
+	/* what was compared is a run: the composite's gauges contract, and the hooks acted */
+	for (int c = 0; c < cfg.nch && strain < 0; c++)
+		if (cfg.ch[c].kind == TC_CH_STRAIN && strcmp(cfg.ch[c].specimen, "composite") == 0)
+			strain = c;
+	assert_true(strain >= 0);
+	assert_true(v_run[(size_t)(N - 1) * cfg.nch + strain] < -20); /* µε, 15 °C of cooling */
+	for (int c = 0; c < cfg.nch; c++)
+		if (cfg.ch[c].kind == TC_CH_TEMPERATURE &&
+		    fabs(v_run[(size_t)(N - 1) * cfg.nch + c] - T_run[(size_t)(N - 1) * cfg.nch + c]) >
+			    1e-6)
+			lagged++;
+	assert_true(lagged > 0); /* a lagging sensor reads other than its own temperature */
+
+	/* and the same as a twin without the worker, whose run is sample by sample */
+	tc_twin_destroy(tw);
+	tw = create(&cfg, 1);
+	assert_int_equal(tc_twin_run_T(tw, t, air, N, v_adv, T_adv, &res), 0);
+	assert_memory_equal(v_run, v_adv, nv * sizeof(double));
+	assert_memory_equal(T_run, T_adv, nv * sizeof(double));
+
+	tc_twin_destroy(tw);
+	free(t), free(air), free(v_run), free(T_run), free(v_adv), free(T_adv);
+	tc_config_free(&cfg);
 }
 
 /* The calibration and the diagnosis run one model many times: a run after a reset repeats the
@@ -89,6 +150,7 @@ static void a_history_back_in_time_is_refused_with_its_times(void **state)
 int main(void)
 {
 	const struct CMUnitTest tests[] = {
+		cmocka_unit_test(a_whole_run_gives_the_values_of_sample_by_sample),
 		cmocka_unit_test(a_run_after_a_reset_repeats_the_first),
 		cmocka_unit_test(a_history_back_in_time_is_refused_with_its_times),
 	};
