@@ -501,6 +501,7 @@ struct tw_specimen {
 	long iterations;
 	int steps;
 	int rc;
+	char err[256]; /* the message of a failure on the worker thread (tc_err's is per thread) */
 	/* adaptive mechanics steps: the change (°C's worth) and the time that trigger the next
 	 * step, the largest error of the values carried between steps (µε), the air at the last
 	 * two steps, and how much finer than the configured steps they may go (1 unless the air

@@ -483,6 +483,18 @@ static void worker_wait(struct tw_model *m)
 	pthread_mutex_unlock(&m->mu);
 }
 
+/* A failure on the worker: its message kept in the specimen, for the caller's thread. */
+static void keep_worker_err(struct tw_specimen *sp)
+{
+	tc_strlcpy(sp->err, tc_err_msg(), sizeof(sp->err));
+}
+
+/* The worker's failure as the caller's thread's error. */
+static int worker_err(const struct tw_specimen *sp)
+{
+	return tc_err(sp->rc, "%s", sp->err);
+}
+
 /* The worker's part of tc_twin_advance: the composite's heat and mechanics up to m->t. */
 static void advance_job(void *arg)
 {
@@ -490,6 +502,8 @@ static void advance_job(void *arg)
 	const struct tw_model *m = sp->model;
 
 	sp->rc = specimen_advance(sp, m->t_th, m->t, m->air);
+	if (sp->rc < 0)
+		keep_worker_err(sp);
 }
 
 /* ---- the model ---------------------------------------------------------------------------- */
@@ -677,7 +691,7 @@ int tc_twin_advance(struct tc_twin_model *tw, double t, double air)
 			m->t_th += dt;
 		for (int i = 0; i < m->nsp; i++)
 			if (m->sp[i].rc < 0)
-				rc = m->sp[i].rc;
+				rc = par && i == ci ? worker_err(&m->sp[i]) : m->sp[i].rc;
 		if (rc < 0)
 			return rc;
 	}
@@ -912,7 +926,8 @@ struct run_part {
 	int chamber;	 /* and the chamber's channels */
 	double t_th;	 /* the last heat step's time, at the end */
 	int rc;
-	atomic_int *stop; /* the other part has failed */
+	struct tw_specimen *failed; /* the specimen that failed (its message in ->err) */
+	atomic_int *stop;	    /* the other part has failed */
 };
 
 static void run_part(struct run_part *p)
@@ -930,7 +945,9 @@ static void run_part(struct run_part *p)
 
 				sp->rc = specimen_advance(sp, t_th, p->t[i], p->air[i]);
 				if (sp->rc < 0) {
+					keep_worker_err(sp);
 					p->rc = sp->rc;
+					p->failed = sp;
 					atomic_store(p->stop, 1);
 					return;
 				}
@@ -983,7 +1000,7 @@ static int run_parallel(struct tw_model *m, const double *t, const double *air, 
 	worker_start(m, run_part_job, &pw);
 	run_part(&pc);
 	worker_wait(m);
-	rc = pc.rc < 0 ? pc.rc : pw.rc;
+	rc = pc.rc < 0 ? pc.rc : pw.rc < 0 ? worker_err(pw.failed) : 0;
 	if (rc >= 0) {
 		t_read = m->t_last_values;
 		for (size_t i = 0; i < n; i++) {
