@@ -508,13 +508,13 @@ static void advance_job(void *arg)
 
 /* ---- the model ---------------------------------------------------------------------------- */
 
-static int add_specimen(struct tw_model *m, enum tw_kind kind)
+/* A specimen of this kind in sp: its size and the rig's channels on it; 0 if the rig has
+ * none there (then it is not part of the model). */
+static int specimen_init(struct tw_model *m, enum tw_kind kind, struct tw_specimen *sp)
 {
-	struct tw_specimen *sp = &m->sp[m->nsp];
 	const struct tw_cfg *c = &m->cfg;
 	const struct tc_config *rig = m->rig;
 	static const char *const names[] = {"free", "composite", "reference"};
-	int rc;
 
 	memset(sp, 0, sizeof(*sp));
 	sp->kind = kind;
@@ -546,31 +546,60 @@ static int add_specimen(struct tw_model *m, enum tw_kind kind)
 			}
 		}
 	}
-	if (sp->ng == 0 && sp->ns == 0)
-		return 0; /* this rig has nothing on that specimen */
-	rc = thermal_build(sp);
+	return sp->ng > 0 || sp->ns > 0;
+}
+
+/* A specimen's heat grid and mechanics (its meshes and their factors, or its DEM packing). */
+static int specimen_build(struct tw_specimen *sp)
+{
+	int rc = thermal_build(sp);
+
 	if (rc < 0)
 		return rc;
 	rc = tw_mech_create(sp);
-	if (rc < 0) {
+	if (rc < 0)
 		tw_thermal_free(&sp->th);
-		return rc;
-	}
-	m->nsp++;
-	return 0;
+	return rc;
 }
 
+static void build_job(void *arg)
+{
+	struct tw_specimen *sp = arg;
+
+	sp->rc = specimen_build(sp);
+	if (sp->rc < 0)
+		keep_worker_err(sp);
+}
+
+/*
+ * The specimens the rig has gauges or sensors on, built: the composite on the worker thread
+ * while the beams are built here (the free beam's factorisation, 0.2 s, is the longest, the
+ * composite's 0.09 s; the calibration makes a twin for every run). A specimen that failed to
+ * build is freed by model_unbuild with the others.
+ */
 static int model_build(struct tw_model *m)
 {
-	int rc;
+	static const enum tw_kind kinds[] = {TW_FREE, TW_COMPOSITE, TW_REFERENCE};
+	int rc = 0, ci = -1;
 
 	collect_effects(m);
 	m->nsp = 0;
-	rc = add_specimen(m, TW_FREE);
-	if (rc >= 0)
-		rc = add_specimen(m, TW_COMPOSITE);
-	if (rc >= 0)
-		rc = add_specimen(m, TW_REFERENCE);
+	for (int k = 0; k < 3; k++)
+		if (specimen_init(m, kinds[k], &m->sp[m->nsp]))
+			m->nsp++;
+	for (int i = 0; i < m->nsp; i++)
+		if (m->nthr && m->nsp > 1 && m->sp[i].kind == TW_COMPOSITE)
+			ci = i;
+	if (ci >= 0)
+		worker_start(m, build_job, &m->sp[ci]);
+	for (int i = 0; i < m->nsp && rc >= 0; i++)
+		if (i != ci)
+			rc = specimen_build(&m->sp[i]);
+	if (ci >= 0) {
+		worker_wait(m);
+		if (rc >= 0 && m->sp[ci].rc < 0)
+			rc = worker_err(&m->sp[ci]);
+	}
 	return rc;
 }
 
@@ -617,19 +646,20 @@ int tc_twin_create(struct tc_twin_model **out, const struct tc_config *rig, cons
 	m->rig = rig;
 	m->T0 = rig->program.initial_C;
 	rc = tw_cfg_load(&m->cfg, rig, o);
+	/* the worker first: it builds the composite */
+	if (rc >= 0 && m->cfg.threads > 1) {
+		pthread_mutex_init(&m->mu, NULL);
+		pthread_cond_init(&m->cv_go, NULL);
+		pthread_cond_init(&m->cv_done, NULL);
+		if (pthread_create(&m->thr[0], NULL, worker, m) == 0)
+			m->nthr = 1;
+	}
 	if (rc >= 0)
 		rc = model_build(m);
 	if (rc >= 0) {
 		m->meas_state = calloc((size_t)rig->nch * 64, sizeof(double));
 		if (!m->meas_state)
 			rc = tc_err(-ENOMEM, "twin: out of memory");
-	}
-	if (rc >= 0 && m->cfg.threads > 1 && m->nsp > 1) {
-		pthread_mutex_init(&m->mu, NULL);
-		pthread_cond_init(&m->cv_go, NULL);
-		pthread_cond_init(&m->cv_done, NULL);
-		if (pthread_create(&m->thr[0], NULL, worker, m) == 0)
-			m->nthr = 1;
 	}
 	if (rc < 0) {
 		tc_twin_destroy((struct tc_twin_model *)m);

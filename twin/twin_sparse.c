@@ -8,19 +8,20 @@
 #include "twin_internal.h"
 
 #include <dlfcn.h>
+#include <pthread.h>
 #include <stdlib.h>
 #include <string.h>
 
 /* OpenBLAS starts one thread per core; the twin runs its specimens on its own threads, so
- * each BLAS call stays on its caller's thread. */
+ * each BLAS call stays on its caller's thread. Once per process (the specimens are built on
+ * two threads at once: blas_once). */
+static pthread_once_t blas_once = PTHREAD_ONCE_INIT;
+static pthread_mutex_t analyse_lock = PTHREAD_MUTEX_INITIALIZER;
+
 static void blas_one_thread(void)
 {
-	static int done;
 	void (*set)(int);
 
-	if (done)
-		return;
-	done = 1;
 	*(void **)&set = dlsym(RTLD_DEFAULT, "openblas_set_num_threads");
 	if (set)
 		set(1);
@@ -44,6 +45,20 @@ static void choose_orderings(cholmod_common *cm)
 	cm->method[2].ordering = CHOLMOD_NESDIS;
 	cm->method[2].nd_small = 4;
 	cm->method[2].nd_camd = 0;
+}
+
+/* CHOLMOD's analysis of A, one at a time: METIS keeps its random state in a global, which it
+ * seeds at each call; two at once (the specimens are built on two threads) drew from each
+ * other's and ordered the composite differently from one run to the next (a factor of 899 103
+ * or 899 401 entries, not 901 027), and the twin's answers with it. */
+static cholmod_factor *analyse(struct tw_sparse *s)
+{
+	cholmod_factor *L;
+
+	pthread_mutex_lock(&analyse_lock);
+	L = cholmod_analyze(s->A, &s->cm);
+	pthread_mutex_unlock(&analyse_lock);
+	return L;
 }
 
 int tw_trip_add(struct tw_trip *t, int r, int c, double v)
@@ -89,7 +104,7 @@ void tw_trip_free(struct tw_trip *t)
 int tw_sp_init(struct tw_sparse *s)
 {
 	memset(s, 0, sizeof(*s));
-	blas_one_thread();
+	pthread_once(&blas_once, blas_one_thread);
 	if (!cholmod_start(&s->cm))
 		return tc_err(-ENOMEM, "twin: cannot start CHOLMOD");
 	s->cm.print = 0;
@@ -119,7 +134,7 @@ int tw_sp_build(struct tw_sparse *s, int n, const int *r, const int *c, const do
 	if (s->L)
 		cholmod_free_factor(&s->L, &s->cm);
 	choose_orderings(&s->cm);
-	s->L = cholmod_analyze(s->A, &s->cm);
+	s->L = analyse(s);
 	if (!s->L)
 		return tc_err(-ENOMEM, "twin: cannot analyse a %d-equation system", n);
 	if (getenv("TCRIG_TWIN_DEBUG"))
@@ -163,7 +178,7 @@ int tw_sp_factor(struct tw_sparse *s)
 		/* a simplicial factor from a previous factorisation: back to the supernodal
 		 * analysis, whose factorisation is the fast one */
 		cholmod_free_factor(&s->L, &s->cm);
-		s->L = cholmod_analyze(s->A, &s->cm);
+		s->L = analyse(s);
 		s->converted = 0;
 		if (!s->L)
 			return tc_err(-ENOMEM, "twin: cannot analyse a %d-equation system", s->n);

@@ -4,7 +4,8 @@
  * gives the values of the same history advanced sample by sample (tc_twin_advance, a handoff
  * at every heat step), bit for bit: every channel's value and instrument temperature at every
  * sample, with hooks that keep state from sample to sample (a lagging sensor, a drifting
- * gauge), a missing air reading, and mc gravel, whose iteration is the worker's long part.
+ * gauge), a missing air reading, and mc gravel, whose iteration is the worker's long part;
+ * and a twin built on two threads (the composite on the worker) gives them at every build.
  * A second run of the same model repeats the first; a history that goes back in time is
  * refused, naming the times, as sample by sample.
  */
@@ -91,12 +92,21 @@ static void a_whole_run_gives_the_values_of_sample_by_sample(void **state)
 			lagged++;
 	assert_true(lagged > 0); /* a lagging sensor reads other than its own temperature */
 
-	/* and the same as a twin without the worker, whose run is sample by sample */
+	/* and the same as a twin without the worker, built and run on one thread */
 	tc_twin_destroy(tw);
 	tw = create(&cfg, 1);
 	assert_int_equal(tc_twin_run_T(tw, t, air, N, v_adv, T_adv, &res), 0);
 	assert_memory_equal(v_run, v_adv, nv * sizeof(double));
 	assert_memory_equal(T_run, T_adv, nv * sizeof(double));
+	/* however the two threads that build a twin meet in METIS (which keeps its random state
+	 * in a global: its orderings, the factors and every value with them, moved from one build
+	 * to the next when two analyses ran at once) */
+	for (int k = 0; k < 4; k++) {
+		tc_twin_destroy(tw);
+		tw = create(&cfg, 2);
+		assert_int_equal(tc_twin_run_T(tw, t, air, N, v_adv, T_adv, &res), 0);
+		assert_memory_equal(v_run, v_adv, nv * sizeof(double));
+	}
 
 	tc_twin_destroy(tw);
 	free(t), free(air), free(v_run), free(T_run), free(v_adv), free(T_adv);
