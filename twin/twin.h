@@ -93,7 +93,10 @@ struct tc_twin_result {
 /* Resets, then runs along the air history (t[i], air[i]) (t increasing, t[0] = 0). If out is
  * not NULL it receives n rows of nch values (the channels at each t[i]). α is computed from the
  * run as the rig computes it: ε_0, T_0 means over the last alpha_baseline_s of the initial
- * hold, ε_t, T_t means over the last alpha_baseline_s of the history. */
+ * hold, ε_t, T_t means over the last alpha_baseline_s of the history. The values are those of
+ * tc_twin_advance and tc_twin_values at each t[i], bit for bit; with the worker thread the
+ * composite runs through the whole history on it while the beams run beside it, and a run
+ * after a reset repeats the one before. */
 int tc_twin_run(struct tc_twin_model *tw, const double *t, const double *air, size_t n, double *out,
 		struct tc_twin_result *res);
 /* The same, with each row's instruments' own temperatures (tc_twin_instrument_T) in out_T
