@@ -483,7 +483,8 @@ static void worker_wait(struct tw_model *m)
 	pthread_mutex_unlock(&m->mu);
 }
 
-/* A failure on the worker: its message kept in the specimen, for the caller's thread. */
+/* A specimen's failure: its message kept in it, for the caller's thread if it failed on the
+ * worker (tc_err's message is per thread). */
 static void keep_worker_err(struct tw_specimen *sp)
 {
 	tc_strlcpy(sp->err, tc_err_msg(), sizeof(sp->err));
@@ -493,6 +494,29 @@ static void keep_worker_err(struct tw_specimen *sp)
 static int worker_err(const struct tw_specimen *sp)
 {
 	return tc_err(sp->rc, "%s", sp->err);
+}
+
+/* The specimen the worker runs: the composite, when there is a worker and a specimen beside
+ * it; -1 when every specimen runs on the caller's thread. */
+static int worker_specimen(const struct tw_model *m)
+{
+	for (int i = 0; m->nthr && m->nsp > 1 && i < m->nsp; i++)
+		if (m->sp[i].kind == TW_COMPOSITE)
+			return i;
+	return -1;
+}
+
+/* The time of the last heat step at or before t, the last one having been at t_th. */
+static double heat_steps_to(double t_th, double dt, double t)
+{
+	while (t_th + dt <= t + 1e-9)
+		t_th += dt;
+	return t_th;
+}
+
+static int time_went_backwards(double t, double t_prev)
+{
+	return tc_err(-EINVAL, "twin: time went backwards (%g after %g s)", t, t_prev);
 }
 
 /* The worker's part of tc_twin_advance: the composite's heat and mechanics up to m->t. */
@@ -587,9 +611,7 @@ static int model_build(struct tw_model *m)
 	for (int k = 0; k < 3; k++)
 		if (specimen_init(m, kinds[k], &m->sp[m->nsp]))
 			m->nsp++;
-	for (int i = 0; i < m->nsp; i++)
-		if (m->nthr && m->nsp > 1 && m->sp[i].kind == TW_COMPOSITE)
-			ci = i;
+	ci = worker_specimen(m);
 	if (ci >= 0)
 		worker_start(m, build_job, &m->sp[ci]);
 	for (int i = 0; i < m->nsp && rc >= 0; i++)
@@ -695,33 +717,26 @@ int tc_twin_advance(struct tc_twin_model *tw, double t, double air)
 	int due, rc = 0;
 
 	if (!(t >= m->t - 1e-9))
-		return tc_err(-EINVAL, "twin: time went backwards (%g after %g s)", t, m->t);
+		return time_went_backwards(t, m->t);
 	if (!isfinite(air))
 		air = m->air; /* a missing reading: keep the last */
-	due = m->t_th + dt <= t + 1e-9;
+	due = heat_steps_to(m->t_th, dt, t) > m->t_th;
 	m->air = air;
 	m->t = t;
 	if (due) {
-		int par = m->nthr && m->nsp > 1;
-		int ci = -1;
+		int ci = worker_specimen(m);
 
-		for (int i = 0; i < m->nsp; i++)
-			if (m->sp[i].kind == TW_COMPOSITE)
-				ci = i;
-		if (par && ci >= 0)
+		if (ci >= 0)
 			worker_start(m, advance_job, &m->sp[ci]);
-		for (int i = 0; i < m->nsp; i++) {
-			if (par && i == ci)
-				continue;
-			m->sp[i].rc = specimen_advance(&m->sp[i], m->t_th, t, air);
-		}
-		if (par && ci >= 0)
+		for (int i = 0; i < m->nsp; i++)
+			if (i != ci)
+				m->sp[i].rc = specimen_advance(&m->sp[i], m->t_th, t, air);
+		if (ci >= 0)
 			worker_wait(m);
-		while (m->t_th + dt <= t + 1e-9)
-			m->t_th += dt;
+		m->t_th = heat_steps_to(m->t_th, dt, t);
 		for (int i = 0; i < m->nsp; i++)
 			if (m->sp[i].rc < 0)
-				rc = par && i == ci ? worker_err(&m->sp[i]) : m->sp[i].rc;
+				rc = i == ci ? worker_err(&m->sp[i]) : m->sp[i].rc;
 		if (rc < 0)
 			return rc;
 	}
@@ -969,7 +984,7 @@ static void run_part(struct run_part *p)
 	for (size_t i = 0; i < p->n && !atomic_load(p->stop); i++) {
 		double *v = p->v + i * nch, *T_own = p->T_own + i * nch;
 
-		if (t_th + dt <= p->t[i] + 1e-9) {
+		if (heat_steps_to(t_th, dt, p->t[i]) > t_th) {
 			for (int k = 0; k < p->nsp; k++) {
 				struct tw_specimen *sp = &m->sp[p->sp[k]];
 
@@ -982,8 +997,7 @@ static void run_part(struct run_part *p)
 					return;
 				}
 			}
-			while (t_th + dt <= p->t[i] + 1e-9)
-				t_th += dt;
+			t_th = heat_steps_to(t_th, dt, p->t[i]);
 		}
 		for (int k = 0; k < p->nsp; k++)
 			specimen_values(&m->sp[p->sp[k]], p->t[i], t_th, p->air[i], v, T_own);
@@ -1012,8 +1026,7 @@ static int run_parallel(struct tw_model *m, const double *t, const double *air, 
 	for (size_t i = 0; i < n; i++) {
 		if (!(t[i] >= t_prev - 1e-9)) {
 			free(a);
-			return tc_err(-EINVAL, "twin: time went backwards (%g after %g s)", t[i],
-				      t_prev);
+			return time_went_backwards(t[i], t_prev);
 		}
 		t_prev = t[i];
 		a[i] = a_prev = isfinite(air[i]) ? air[i] : a_prev; /* a missing reading: the last */
@@ -1023,7 +1036,7 @@ static int run_parallel(struct tw_model *m, const double *t, const double *air, 
 	pw.air = pc.air = a;
 	pc.chamber = 1;
 	for (int i = 0; i < m->nsp; i++) {
-		struct run_part *p = m->sp[i].kind == TW_COMPOSITE ? &pw : &pc;
+		struct run_part *p = i == worker_specimen(m) ? &pw : &pc;
 
 		p->sp[p->nsp++] = i;
 	}
@@ -1047,15 +1060,6 @@ static int run_parallel(struct tw_model *m, const double *t, const double *air, 
 	return rc;
 }
 
-/* Whether a whole history runs in two parts (run_parallel): the worker and a composite. */
-static int runs_parallel(const struct tw_model *m)
-{
-	for (int i = 0; m->nthr && m->nsp > 1 && i < m->nsp; i++)
-		if (m->sp[i].kind == TW_COMPOSITE)
-			return 1;
-	return 0;
-}
-
 int tc_twin_run_T(struct tc_twin_model *tw, const double *t, const double *air, size_t n,
 		  double *out, double *out_T, struct tc_twin_result *res)
 {
@@ -1073,7 +1077,7 @@ int tc_twin_run_T(struct tc_twin_model *tw, const double *t, const double *air, 
 			return tc_err(-ENOMEM, "twin: out of memory");
 	}
 	rc = tc_twin_reset(tw);
-	if (rc >= 0 && runs_parallel(m)) {
+	if (rc >= 0 && worker_specimen(m) >= 0) {
 		double *T_own = out_T ? out_T : malloc(n * (size_t)nch * sizeof(double));
 
 		rc = T_own ? run_parallel(m, t, air, n, buf, T_own)
