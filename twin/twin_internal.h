@@ -105,9 +105,11 @@ struct tw_sparse {
 	int *iperm;
 	int simplicial; /* set before tw_sp_build: a factor that tw_sp_diag_update can modify */
 	int converted;	/* the factor was made supernodal and converted to simplicial LDLᵀ */
-	/* a simplicial factor and the matrix's values as factored, for tw_sp_restore */
+	/* a simplicial factor and the matrix's values as factored, for tw_sp_restore, and
+	 * whether tw_sp_diag_update has changed the factor since */
 	cholmod_factor *L0;
 	double *Ax0;
+	int updated;
 };
 
 int tw_sp_init(struct tw_sparse *s);

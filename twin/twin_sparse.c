@@ -169,6 +169,7 @@ static int keep_factored(struct tw_sparse *s)
 	if (!s->L0 || !s->Ax0)
 		return tc_err(-ENOMEM, "twin: out of memory keeping a factor");
 	memcpy(s->Ax0, s->A->x, nz * sizeof(double));
+	s->updated = 0;
 	return 0;
 }
 
@@ -202,7 +203,8 @@ int tw_sp_restore(struct tw_sparse *s)
 {
 	cholmod_factor *L;
 
-	if (!s->L0)
+	/* nothing to go back from: the diagonal's changes (tw_sp_diag) come with an update */
+	if (!s->L0 || !s->updated)
 		return 0;
 	L = cholmod_copy_factor(s->L0, &s->cm);
 	if (!L)
@@ -210,6 +212,7 @@ int tw_sp_restore(struct tw_sparse *s)
 	cholmod_free_factor(&s->L, &s->cm);
 	s->L = L;
 	memcpy(s->A->x, s->Ax0, cholmod_nnz(s->A, &s->cm) * sizeof(double));
+	s->updated = 0;
 	return 0;
 }
 
@@ -302,6 +305,7 @@ int tw_sp_diag_update(struct tw_sparse *s, const int *j, int m, double k)
 		((double *)C->x)[c] = sqrt(fabs(k));
 	}
 	((int *)C->p)[m] = m;
+	s->updated = 1;
 	ok = cholmod_updown(k > 0, C, s->L, &s->cm);
 	cholmod_free_sparse(&C, &s->cm);
 	if (!ok)
