@@ -119,7 +119,9 @@ static int parse_dem(const struct tc_cfg_ctx *cx, const config_setting_t *g, str
 {
 	static const char *const known[] = {"size_cut_mm", "sieve_mm", "passing_pct",
 					    "density_kg_m3", "kn_ks", "friction", "damping",
-					    "compaction_kPa", "seed", "contact_modulus_MPa", NULL};
+					    "compaction_kPa", "seed", "contact_modulus_MPa",
+					    "rolling_friction", "bond_tensile_kPa", "bond_shear_kPa",
+					    NULL};
 	static const double sieve[] = {26.5, 19.0, 13.2, 9.5, 4.75, 2.36, 1.18, 0.6, 0.075};
 	static const double pass[] = {100, 86, 73, 62, 45, 31, 22, 15, 5};
 	config_setting_t empty;
@@ -169,6 +171,11 @@ static int parse_dem(const struct tc_cfg_ctx *cx, const config_setting_t *g, str
 	c->seed = (uint64_t)v;
 	TRY(tc_cfg_number(cx, g, "contact_modulus_MPa", 0, 300, 0.1, 1e6, "MPa", &v));
 	c->contact_modulus = v * 1e6;
+	TRY(tc_cfg_number(cx, g, "rolling_friction", 0, 0, 0, 1, "", &c->roll_mu));
+	TRY(tc_cfg_number(cx, g, "bond_tensile_kPa", 0, 0, 0, 1e5, "kPa", &v));
+	c->bond_sn = v * 1e3;
+	TRY(tc_cfg_number(cx, g, "bond_shear_kPa", 0, 0, 0, 1e5, "kPa", &v));
+	c->bond_ss = v * 1e3;
 	return 0;
 }
 
@@ -241,6 +248,11 @@ static const struct tw_param_entry tw_params[] = {
 	{"gravel.Ev_ratio", offsetof(struct tw_cfg, g_Ev_ratio), 1, 1, 10, 1},
 	{"mould.wall_friction", offsetof(struct tw_cfg, wall_friction), 1, 0, 2, 0},
 	{"dem.friction", offsetof(struct tw_cfg, friction), 1, 0.01, 2, 0},
+	/* the interlock of angular crushed stone (PFC's rolling resistance coefficient) */
+	{"dem.rolling_friction", offsetof(struct tw_cfg, roll_mu), 1, 0, 1, 0},
+	/* the fines' and the suction's apparent cohesion: weak contact bonds */
+	{"dem.bond_tensile_kPa", offsetof(struct tw_cfg, bond_sn), 1e3, 0, 1e5, 0},
+	{"dem.bond_shear_kPa", offsetof(struct tw_cfg, bond_ss), 1e3, 0, 1e5, 0},
 };
 
 /* The table's entry of a parameter, or an error that lists the known names. */

@@ -47,6 +47,15 @@ struct tw_cfg {
 	int nsieve;
 	double sieve[TW_MAX_SIEVES], passing[TW_MAX_SIEVES]; /* m, fraction */
 	double kn_ks, friction, damping, contact_modulus; /* -, -, -, Pa */
+	/* rolling resistance (PFC's rrlinear): kr = ks R̄² with R̄ = r1 r2 / (r1 + r2), the
+	 * rolling moment capped at roll_mu R̄ Fn; 0: none */
+	double roll_mu;
+	/* linear contact bonds (the fines and the suction): every touching gravel pair is
+	 * bonded when the layer (or a triaxial sample) is made; a bond carries tension and holds
+	 * the contact from sliding until its normal force in tension exceeds bond_sn π r̄² or its
+	 * shear force bond_ss π r̄² (r̄ = min(r1, r2)); then it breaks for good and the contact is
+	 * a frictional linear one. Pa; 0: no bonds */
+	double bond_sn, bond_ss;
 	double compaction;	/* Pa */
 	double lid_stress;	/* Pa: the beam's weight on the layer */
 	double dem_density;
