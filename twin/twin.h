@@ -202,6 +202,7 @@ struct tc_triaxial_test {
 	double max_strain;	/* axial strain reached */
 	double porosity;
 	int particles;
+	int bonds, bonds_intact; /* contact bonds formed before the shear, and intact after it */
 	double wall_s;
 	int npoints;
 	double strain[TC_TRIAX_POINTS], deviator_kPa[TC_TRIAX_POINTS];

@@ -80,6 +80,7 @@ void tw_dem_free(struct tw_dem *d)
 	free(d->wall_hist);
 	free(d->nb_i);
 	free(d->nb_out);
+	free(d->nb_mom);
 	free(d->in_start);
 	free(d->in_k);
 	free(d->blk);
@@ -266,8 +267,9 @@ static int index_pairs(struct tw_dem *d)
 		ik[cur[d->nb_j[k]]++] = k;
 	free(cur);
 	choose_split(d);
-	free(d->nb_i), free(d->in_k), free(d->in_start), free(d->nb_out);
+	free(d->nb_i), free(d->in_k), free(d->in_start), free(d->nb_out), free(d->nb_mom);
 	d->nb_i = pi, d->in_k = ik, d->in_start = is, d->nb_out = out;
+	d->nb_mom = NULL; /* made at the next step that needs it (tw_dem_step) */
 	return 0;
 }
 
@@ -518,17 +520,18 @@ static void gather(void *a, size_t width, const int *perm, int n, void *buf)
 }
 
 /*
- * The tangential springs of the list *start, *nj, *ft (m pairs, rows by the old numbering) in
- * the new one (inv[o]: the new index of old particle o): each pair in the row of its end with
- * the smaller new index, the rows' pairs by j, as the list is made. A pair whose ends change
- * places keeps its spring as the force on its new j: the old one negated (exact). The arrays
- * are replaced; -ENOMEM leaves them.
+ * The pairs' history of the list *start, *nj, *ft (m pairs, rows by the old numbering; TW_HCOLS
+ * columns of m at *ft) in the new one (inv[o]: the new index of old particle o): each pair in
+ * the row of its end with the smaller new index, the rows' pairs by j, as the list is made. A
+ * pair whose ends change places keeps its spring and its rolling moment as those on its new j:
+ * the old ones negated (exact); its bond as it was. The arrays are replaced; -ENOMEM leaves
+ * them.
  */
 static int renumber_springs(int n, const int *inv, int **start, int **nj, double **ft, int m)
 {
 	int *os = *start, *oj = *nj, *ns = calloc((size_t)n + 2, sizeof(int));
 	int *rj = malloc((size_t)m * sizeof(int) + 8);
-	double *of = *ft, *rf = malloc(3 * (size_t)m * sizeof(double) + 8);
+	double *of = *ft, *rf = malloc(TW_HCOLS * (size_t)m * sizeof(double) + 8);
 
 	if (!ns || !rj || !rf) {
 		free(ns), free(rj), free(rf);
@@ -546,24 +549,27 @@ static int renumber_springs(int n, const int *inv, int **start, int **nj, double
 			int a = inv[o], b = inv[oj[k]], q = ns[(a < b ? a : b) + 1]++;
 
 			rj[q] = a < b ? b : a;
-			for (int c = 0; c < 3; c++)
-				rf[(size_t)c * m + q] =
-				    a < b ? of[(size_t)c * m + k] : -of[(size_t)c * m + k];
+			for (int c = 0; c < TW_HCOLS; c++) /* the bond (c = 6) has no direction */
+				rf[(size_t)c * m + q] = a < b || c == 6 ? of[(size_t)c * m + k]
+								       : -of[(size_t)c * m + k];
 		}
 	/* ns[i] .. ns[i + 1]: row i; each row by j (a few pairs: an insertion sort) */
 	for (int i = 0; i < n; i++)
 		for (int a = ns[i] + 1; a < ns[i + 1]; a++) {
 			int v = rj[a], b = a - 1;
-			double f0 = rf[a], f1 = rf[(size_t)m + a], f2 = rf[2 * (size_t)m + a];
+			double h[TW_HCOLS];
 
+			for (int c = 0; c < TW_HCOLS; c++)
+				h[c] = rf[(size_t)c * m + a];
 			while (b >= ns[i] && rj[b] > v) {
 				rj[b + 1] = rj[b];
-				for (int c = 0; c < 3; c++)
+				for (int c = 0; c < TW_HCOLS; c++)
 					rf[(size_t)c * m + b + 1] = rf[(size_t)c * m + b];
 				b--;
 			}
 			rj[b + 1] = v;
-			rf[b + 1] = f0, rf[(size_t)m + b + 1] = f1, rf[2 * (size_t)m + b + 1] = f2;
+			for (int c = 0; c < TW_HCOLS; c++)
+				rf[(size_t)c * m + b + 1] = h[c];
 		}
 	free(os), free(oj), free(of);
 	*start = ns, *nj = rj, *ft = rf;
@@ -692,18 +698,18 @@ int tw_dem_neighbours(struct tw_dem *d)
 	free(c.idx);
 	free(c.p);
 	if (m >= 0)
-		nft = calloc((size_t)m * 3 + 3, sizeof(double));
+		nft = calloc((size_t)m * TW_HCOLS + TW_HCOLS, sizeof(double));
 	if (m < 0 || !nft) {
 		free(ns), free(m >= 0 ? nj : NULL);
 		return tc_err(-ENOMEM, "twin: out of memory for the neighbour list");
 	}
-	/* carry the tangential history of pairs that stay listed */
+	/* carry the history (spring, rolling moment, bond) of pairs that stay listed */
 	if (old_start && old_j && old_ft && old_n > 0) {
 		for (int i = 0; i < n; i++) {
 			int a = old_start[i], ae = old_start[i + 1], b = ns[i], be = ns[i + 1];
 			while (a < ae && b < be) {
 				if (old_j[a] == nj[b]) {
-					for (int c = 0; c < 3; c++)
+					for (int c = 0; c < TW_HCOLS; c++)
 						nft[(size_t)c * m + b] =
 						    old_ft[(size_t)c * old_n + a];
 					a++, b++;
@@ -833,6 +839,127 @@ static void pairs_any(struct tw_dem *d, int k0, int k1)
 		  d->nb_ft + d->nb_n, d->nb_ft + 2 * (size_t)d->nb_n, d->nb_out, d->dt,
 		  1.0 / d->kn_ks, d->mu);
 }
+
+/*
+ * The richer law, pair by pair, as pair_loop with two more terms (struct tw_dem: roll_mu,
+ * bond_sn, bond_ss), h the pair history's TW_HCOLS columns of m:
+ *  - a linear contact bond (h column 6): while intact the pair is in contact at any distance
+ *    (fn = kn (r1 + r2 - d), negative in tension) and does not slide (the spring is not
+ *    capped); it breaks for good at the step where the tension -fn exceeds bond_sn π r̄² or
+ *    the spring's trial force bond_ss π r̄², and that step's force is already the frictional
+ *    contact's (none if apart, the spring capped at μ fn if pressed);
+ *  - rolling resistance (PFC's rrlinear, columns 3-5): the moment on j, in the current contact
+ *    plane, less kr = ks R̄² (R̄ = ri rj / (ri + rj)) times the increment of j's rotation
+ *    relative to i's in that plane ((ωj − ωi) dt less its twist), capped at
+ *    roll_mu R̄ max(fn, 0); j takes +M, i −M (mom, 4 per pair).
+ * No branch, as pair_loop: GCC vectorises it for each target (pairs_rich_*), and, compiled
+ * without fused multiply-adds, every one gives the same bits.
+ */
+static inline __attribute__((always_inline)) void
+pair_loop_rich(int k0, int k1, const int *restrict pi, const int *restrict pj,
+	       const double *restrict x, const double *restrict v, const double *restrict w,
+	       const double *restrict r, const double *restrict knl, double *restrict h, size_t m,
+	       double *restrict out, double *restrict mom, double dt, double kr, double mu,
+	       double mur, double sn, double ss)
+{
+	double *restrict fta = h, *restrict ftb = h + m, *restrict ftc = h + 2 * m;
+	double *restrict mra = h + 3 * m, *restrict mrb = h + 4 * m, *restrict mrc = h + 5 * m;
+	double *restrict bnd = h + 6 * m;
+
+	for (int k = k0; k < k1; k++) {
+		const int i = pi[k], j = pj[k];
+		const double ri = r[i], rj = r[j], rs = ri + rj, rb = ri < rj ? ri : rj;
+		const double dx = x[3 * j] - x[3 * i], dy = x[3 * j + 1] - x[3 * i + 1],
+			     dz = x[3 * j + 2] - x[3 * i + 2];
+		const double d2 = dx * dx + dy * dy + dz * dz;
+		const int touch = !(d2 >= rs * rs), was = bnd[k] != 0.0;
+		const double inv = 1.0 / sqrt(d2), dist = d2 * inv;
+		const double nx = dx * inv, ny = dy * inv, nz = dz * inv;
+		const double kn = knl[k], ks = kn * kr, fn = kn * (rs - dist);
+		const double area = M_PI * rb * rb, tsn = sn * area, tss = ss * area;
+		const double Rb = ri * rj / rs, krr = ks * Rb * Rb;
+		const double wix = w[3 * i], wiy = w[3 * i + 1], wiz = w[3 * i + 2];
+		const double wjx = w[3 * j], wjy = w[3 * j + 1], wjz = w[3 * j + 2];
+		double vcx, vcy, vcz, vn, ft0, ft1, ft2, fdot, ftm, lim, sc, fo;
+		double tx, ty, tz, tn, m0, m1, m2, mdot, mm, mlim, msc;
+		int bond, on;
+
+		vcx = v[3 * j] - v[3 * i] - rj * (wjy * nz - wjz * ny) - ri * (wiy * nz - wiz * ny);
+		vcy = v[3 * j + 1] - v[3 * i + 1] - rj * (wjz * nx - wjx * nz) -
+		      ri * (wiz * nx - wix * nz);
+		vcz = v[3 * j + 2] - v[3 * i + 2] - rj * (wjx * ny - wjy * nx) -
+		      ri * (wix * ny - wiy * nx);
+		vn = vcx * nx + vcy * ny + vcz * nz;
+		vcx -= vn * nx, vcy -= vn * ny, vcz -= vn * nz;
+		ft0 = fta[k], ft1 = ftb[k], ft2 = ftc[k];
+		fdot = ft0 * nx + ft1 * ny + ft2 * nz;
+		ft0 -= fdot * nx + ks * vcx * dt;
+		ft1 -= fdot * ny + ks * vcy * dt;
+		ft2 -= fdot * nz + ks * vcz * dt;
+		ftm = ft0 * ft0 + ft1 * ft1 + ft2 * ft2;
+		/* the bond holds unless this step's tension or shear exceeds its strength */
+		bond = was & !(-fn > tsn) & !(ftm > tss * tss);
+		on = bond | touch;
+		lim = mu * fn;
+		sc = !bond && ftm > lim * lim ? lim / sqrt(ftm) : 1.0;
+		ft0 = on ? ft0 * sc : 0.0;
+		ft1 = on ? ft1 * sc : 0.0;
+		ft2 = on ? ft2 * sc : 0.0;
+		fo = on ? fn : 0.0;
+		fta[k] = ft0, ftb[k] = ft1, ftc[k] = ft2;
+		bnd[k] = bond ? 1.0 : 0.0;
+		/* the rolling moment: j's rotation relative to i's this step, less its twist */
+		tx = (wjx - wix) * dt, ty = (wjy - wiy) * dt, tz = (wjz - wiz) * dt;
+		tn = tx * nx + ty * ny + tz * nz;
+		tx -= tn * nx, ty -= tn * ny, tz -= tn * nz;
+		m0 = mra[k], m1 = mrb[k], m2 = mrc[k];
+		mdot = m0 * nx + m1 * ny + m2 * nz;
+		m0 -= mdot * nx + krr * tx;
+		m1 -= mdot * ny + krr * ty;
+		m2 -= mdot * nz + krr * tz;
+		mm = m0 * m0 + m1 * m1 + m2 * m2;
+		mlim = mur * Rb * (fn > 0 ? fn : 0.0);
+		msc = mm > mlim * mlim ? mlim / sqrt(mm) : 1.0;
+		m0 = on ? m0 * msc : 0.0;
+		m1 = on ? m1 * msc : 0.0;
+		m2 = on ? m2 * msc : 0.0;
+		mra[k] = m0, mrb[k] = m1, mrc[k] = m2;
+		mom[4 * k] = m0, mom[4 * k + 1] = m1, mom[4 * k + 2] = m2, mom[4 * k + 3] = 0.0;
+		out[8 * k] = fo * nx + ft0;
+		out[8 * k + 1] = fo * ny + ft1;
+		out[8 * k + 2] = fo * nz + ft2;
+		out[8 * k + 3] = ny * ft2 - nz * ft1;
+		out[8 * k + 4] = nz * ft0 - nx * ft2;
+		out[8 * k + 5] = nx * ft1 - ny * ft0;
+		out[8 * k + 6] = fo;
+		out[8 * k + 7] = on ? 1.0 : 0.0;
+	}
+}
+
+#define RICH_ARGS(d)                                                                           \
+	d->nb_i, d->nb_j, d->x, d->v, d->w, d->r, d->nb_kn, d->nb_ft, (size_t)d->nb_n,         \
+	    d->nb_out, d->nb_mom, d->dt, 1.0 / d->kn_ks, d->mu, d->roll_mu, d->bond_sn, d->bond_ss
+
+static void pairs_rich_any(struct tw_dem *d, int k0, int k1)
+{
+	pair_loop_rich(k0, k1, RICH_ARGS(d));
+}
+
+#if defined(__x86_64__) && defined(__GNUC__)
+/* The same loop compiled for AVX2 and for AVX-512 (GCC vectorises it four and eight pairs at
+ * a time; no fused multiply-add is written, and ISO C does not contract): the same bits. */
+static __attribute__((target("avx2"))) void pairs_rich_avx2(struct tw_dem *d, int k0, int k1)
+{
+	pair_loop_rich(k0, k1, RICH_ARGS(d));
+}
+
+static __attribute__((target("avx512f,avx512vl,avx512dq"))) void
+pairs_rich_avx512(struct tw_dem *d, int k0, int k1)
+{
+	pair_loop_rich(k0, k1, RICH_ARGS(d));
+}
+#endif
+#undef RICH_ARGS
 
 #if defined(__x86_64__) && defined(__GNUC__)
 /*
@@ -1140,14 +1267,84 @@ static __attribute__((target("avx512f"))) void pairs_avx512(struct tw_dem *d, in
 static const struct pair_path {
 	const char *name;
 	void (*fn)(struct tw_dem *d, int k0, int k1);
+	void (*rich)(struct tw_dem *d, int k0, int k1); /* the richer law on the same target */
 	const char *needs; /* what __builtin_cpu_supports must say, or NULL */
 } pair_paths[] = {
 #if defined(__x86_64__) && defined(__GNUC__)
-	{"avx512", pairs_avx512, "avx512f"},
-	{"avx2", pairs_avx2, "avx2"},
+	{"avx512", pairs_avx512, pairs_rich_avx512, "avx512f"},
+	{"avx2", pairs_avx2, pairs_rich_avx2, "avx2"},
 #endif
-	{"generic", pairs_any, NULL},
+	{"generic", pairs_any, pairs_rich_any, NULL},
 };
+
+/* The pair loop a step runs: the path's own, or, with rolling resistance or bonds, the richer
+ * law compiled for the same target. */
+static void (*pair_law(const struct tw_dem *d))(struct tw_dem *, int, int)
+{
+	if (!(d->roll_mu > 0) && !d->bonded)
+		return d->pairs;
+	for (size_t k = 0; k < sizeof(pair_paths) / sizeof(pair_paths[0]); k++)
+		if (pair_paths[k].fn == d->pairs)
+			return pair_paths[k].rich;
+	return pairs_rich_any;
+}
+
+/* The richer law's moment records (4 per pair), made after each list build; none for the
+ * plain law (the particle phase sums them where they are). 0 or -ENOMEM. */
+static int moment_records(struct tw_dem *d)
+{
+	size_t bytes = ((size_t)d->nb_n * 4 * sizeof(double) + 63) / 64 * 64 + 64;
+
+	if (d->law == d->pairs) {
+		free(d->nb_mom);
+		d->nb_mom = NULL;
+		return 0;
+	}
+	if (!d->nb_mom && !(d->nb_mom = aligned_alloc(64, bytes)))
+		return tc_err(-ENOMEM, "twin: out of memory for the contacts' moments");
+	return 0;
+}
+
+int tw_dem_bond_contacts(struct tw_dem *d)
+{
+	double *bnd, stretch = 0;
+	int nb = 0;
+
+	if (!(d->bond_sn > 0) && !(d->bond_ss > 0))
+		return 0;
+	for (int i = 0; i < d->n; i++) /* at its tensile strength a bond is this long */
+		stretch = 2 * d->r[i] * d->bond_sn / d->E > stretch ? 2 * d->r[i] * d->bond_sn / d->E
+								     : stretch;
+	if (!d->nb_j || d->moved || d->skin < 1.25 * stretch) {
+		if (d->skin < 1.25 * stretch)
+			d->skin = 1.25 * stretch;
+		if (tw_dem_neighbours(d) < 0)
+			return -ENOMEM;
+	}
+	bnd = d->nb_ft + 6 * (size_t)d->nb_n;
+	for (int k = 0; k < d->nb_n; k++) {
+		const int i = d->nb_i[k], j = d->nb_j[k];
+		double q = 0, rs = d->r[i] + d->r[j];
+
+		for (int c = 0; c < 3; c++)
+			q += (d->x[3 * j + c] - d->x[3 * i + c]) * (d->x[3 * j + c] - d->x[3 * i + c]);
+		if (q <= rs * rs) {
+			bnd[k] = 1.0;
+			nb++;
+		}
+	}
+	d->bonded += nb;
+	return nb;
+}
+
+int tw_dem_count_bonds(const struct tw_dem *d)
+{
+	int nb = 0;
+
+	for (int k = 0; d->nb_ft && k < d->nb_n; k++)
+		nb += d->nb_ft[6 * (size_t)d->nb_n + k] != 0.0;
+	return nb;
+}
 
 static int path_runs_here(const struct pair_path *p)
 {
@@ -1288,7 +1485,7 @@ static inline __attribute__((always_inline)) void particles_body(struct tw_dem *
 	double *restrict f = d->f, *restrict tq = d->tq, *restrict v = d->v, *restrict w = d->w;
 	double *restrict x = d->x;
 	const double *restrict m = d->m, *restrict minv = d->minv, *restrict Iinv = d->Iinv;
-	const double *restrict r = d->r, *restrict out = d->nb_out;
+	const double *restrict r = d->r, *restrict out = d->nb_out, *restrict mom = d->nb_mom;
 	const int *restrict start = d->nb_start, *restrict in_start = d->in_start,
 			    *restrict in_k = d->in_k;
 	const unsigned char *restrict near = d->near_wall;
@@ -1329,6 +1526,15 @@ static inline __attribute__((always_inline)) void particles_body(struct tw_dem *
 				own2 -= o[1] * m_own2;
 			}
 			csum = own2[2], ncon = own2[3];
+			if (mom) { /* the richer law: the rolling moments, +M on j, −M on i */
+				v4d M = {0, 0, 0, 0};
+
+				for (int q = in_start[i]; q < in_start[i + 1]; q++)
+					M += *(const v4d *)(mom + 4 * (size_t)in_k[q]);
+				for (int k = start[i]; k < start[i + 1]; k++)
+					M -= *(const v4d *)(mom + 4 * (size_t)k);
+				in1[3] += M[0], in2[0] += M[1], in2[1] += M[2];
+			}
 			fi[0] = in1[0] + own1[0], fi[1] = in1[1] + own1[1],
 			fi[2] = in1[2] + own1[2];
 			ti[0] = in1[3] + own1[3], ti[1] = in2[0] + own2[0],
@@ -1540,7 +1746,7 @@ static void sweep(struct tw_dem *d, int i0, int i1, int hold, struct tw_wall_log
 	for (int b0 = i0; b0 < i1; b0 += TW_BLK) {
 		const int b1 = b0 + TW_BLK < i1 ? b0 + TW_BLK : i1;
 
-		d->pairs(d, d->nb_start[b0], d->nb_start[b1]);
+		d->law(d, d->nb_start[b0], d->nb_start[b1]);
 		if (b0 >= hold)
 			particles(d, b0, b1, wl);
 		if (band && b0 < hold && b1 >= hold)
@@ -1646,6 +1852,9 @@ double tw_dem_step(struct tw_dem *d)
 	if (!d->nb_j || d->moved)
 		if (tw_dem_neighbours(d) < 0)
 			return NAN;
+	d->law = pair_law(d);
+	if (moment_records(d) < 0)
+		return NAN;
 	p = d->pool;
 	if (p) {
 		struct tw_wall_log w0, w1;

@@ -14,6 +14,7 @@
 #define TW_G 9.81
 #define TW_MAX_SIEVES 16
 #define TW_GEN_MODULUS 100e6 /* contact modulus a packing is made with, Pa */
+#define TW_HCOLS 7	     /* columns of a DEM pair's history (struct tw_dem: nb_ft) */
 
 /* ---- configuration (twin_config.c) --------------------------------------------------------- */
 
@@ -373,15 +374,30 @@ struct tw_dem {
 	double *w, *tq;		/* angular velocity, torque: 3 n */
 	double *r, *m, *minv, *Iinv; /* radius, real mass, 1/inertial mass, 1/inertial moment */
 	double E, kn_ks, mu, damp, mu_wall;
+	/* the richer contact law (twin_dem.c: pair_loop_rich), tw_cfg's roll_mu, bond_sn,
+	 * bond_ss: rolling resistance (PFC's rrlinear: kr = ks R̄², R̄ = r1 r2 / (r1 + r2), the
+	 * moment from the relative rotation increment in the contact plane, |M| capped at
+	 * roll_mu R̄ max(Fn, 0); pairs only, not the walls) and linear contact bonds (formed by
+	 * tw_dem_bond_contacts; strengths in Pa, times π r̄², r̄ = min(r1, r2)). While roll_mu is
+	 * 0 and no bond was formed, the plain law's vector paths run. */
+	double roll_mu, bond_sn, bond_ss;
+	int bonded;		/* bonds formed by tw_dem_bond_contacts (intact or since broken) */
 	double g;		/* gravity, m/s² (along -z); 0 off */
 	double dt;
 	/* box walls: -x +x -y +y -z +z at lo/hi; wall_on: 1 present */
 	double lo[3], hi[3];
 	int wall_on[6];
 	double wall_force[6];	/* the normal force each wall takes, N */
-	/* neighbour list over pairs i < j (CSR), with the tangential spring force of each */
+	/* neighbour list over pairs i < j (CSR), with each pair's history: TW_HCOLS columns of
+	 * nb_n at nb_ft, column c of pair k at nb_ft[c * nb_n + k]: 0-2 the tangential spring
+	 * force on j, 3-5 the rolling moment on j, 6 the bond (1 intact, 0 none or broken: a
+	 * double, so that the pair loop vectorises over it with the rest); carried through the
+	 * list's rebuilds and the particles' renumbering (the force and moment negated when a
+	 * pair's ends swap) */
 	int *nb_start, *nb_j;
-	double *nb_ft;		/* component c of pair k at nb_ft[c * nb_n + k] */
+	double *nb_ft;
+	double *nb_mom;		/* the richer law: each pair's rolling moment on j this step, 4
+				 * per pair (NULL until a step needs it) */
 	double *nb_kn;		/* normal stiffness of each listed pair (at the list's build) */
 	double *wall_kn;	/* each particle's normal and shear stiffness on a wall (the same) */
 	unsigned char *near_wall; /* particle within reach of a wall at the last list build */
@@ -396,6 +412,8 @@ struct tw_dem {
 	int *nb_i, *in_start, *in_k;
 	double *nb_out;
 	void (*pairs)(struct tw_dem *d, int k0, int k1);
+	void (*law)(struct tw_dem *d, int k0, int k1); /* this step's: pairs, or the richer law
+							* on the same target */
 	double *blk;		/* per 256 particles: normal force, contacts, unbalanced force,
 				 * whether one has moved half the skin */
 	int moved;		/* a particle has moved half the skin since the list was made */
@@ -455,6 +473,13 @@ void tw_dem_by_id(const struct tw_dem *d, const double *a, int width, double *ou
  * cells of the largest diameter (z slowest, x fastest), in a cell by x, then y, then z: a
  * function of the positions alone. 0 or -ENOMEM. */
 int tw_spatial_order(const double *x, const double *r, int n, int *perm);
+/* Bonds every listed pair that touches now (overlap >= 0) with a linear contact bond of
+ * d->bond_sn, d->bond_ss (both 0: none is formed); makes the list first if there is none, and
+ * widens the skin, if it must, so that a bond stretched to its tensile strength is still
+ * listed. Returns the pairs bonded, or a negative errno. */
+int tw_dem_bond_contacts(struct tw_dem *d);
+/* The bonds intact now. */
+int tw_dem_count_bonds(const struct tw_dem *d);
 /* Contact stiffnesses of a pair (or a particle and a wall: r2 = 0). */
 void tw_dem_contact_k(const struct tw_dem *d, double r1, double r2, double *kn, double *ks);
 

@@ -412,13 +412,22 @@ int tw_triaxial_test_sample(struct tw_dem *d, double density, double friction, d
 			    double end_strain, struct tc_triaxial_test *t)
 {
 	struct shear_log *L = calloc(1, sizeof(*L));
-	double vs = 0, dmean = 0, rmin = INFINITY;
+	double vs = 0, dmean = 0, rmin = INFINITY, roll_mu = d->roll_mu;
+	int rc;
 
 	if (!L)
 		return -ENOMEM;
 	for (int i = 0; i < d->n; i++)
 		rmin = d->r[i] < rmin ? d->r[i] : rmin;
+	d->roll_mu = 0;
 	servo_isotropic(d, rmin, s3);
+	rc = tw_dem_bond_contacts(d); /* consolidated: the touching pairs bonded */
+	if (rc < 0) {
+		free(L);
+		return rc;
+	}
+	t->bonds = rc;
+	d->roll_mu = roll_mu;
 	for (int i = 0; i < d->n; i++) {
 		vs += 4.0 / 3 * M_PI * d->r[i] * d->r[i] * d->r[i];
 		dmean += 2 * d->r[i] / d->n;
@@ -426,6 +435,7 @@ int tw_triaxial_test_sample(struct tw_dem *d, double density, double friction, d
 	t->porosity = 1 - vs / box_volume(d);
 	d->mu = friction;
 	shear(d, s3, dmean, density, rmin, end_strain, L);
+	t->bonds_intact = tw_dem_count_bonds(d);
 	t->confining_kPa = s3 / 1e3;
 	t->particles = d->n;
 	read_figures(L, t);
@@ -464,6 +474,9 @@ static int one_test(const struct tw_cfg *c, double side, double s3, struct tc_tr
 	d.g = 0;
 	d.skin = 0.2 * rf[n - 1];
 	grow_radii(&d, rf, c->dem_density);
+	d.roll_mu = c->roll_mu; /* for the shear (twin.conf's dem block) */
+	d.bond_sn = c->bond_sn;
+	d.bond_ss = c->bond_ss;
 	rc = tw_triaxial_test_sample(&d, c->dem_density, c->friction, s3, END_STRAIN, t);
 	if (rc < 0)
 		goto out;
@@ -473,10 +486,10 @@ static int one_test(const struct tw_cfg *c, double side, double s3, struct tc_tr
 		    log,
 		    "tcrig: twin: triaxial at %.1f kPa: %d particles, porosity %.3f, peak "
 		    "deviator %.1f kPa at %.2f %%, elastic %.1f MPa, E50 %.1f MPa, Eur %.1f MPa, "
-		    "servo within %.2f %%, I <= %.1e, %.1f s\n",
+		    "servo within %.2f %%, I <= %.1e, bonds %d (%d intact at the end), %.1f s\n",
 		    s3 / 1e3, n, t->porosity, t->peak_deviator_kPa, 100 * t->peak_strain,
 		    t->elastic_MPa, t->E50_MPa, t->Eur_MPa, 100 * t->servo_max, t->inertial_max,
-		    t->wall_s);
+		    t->bonds, t->bonds_intact, t->wall_s);
 	rc = n;
 out:
 	tw_dem_free(&d);
