@@ -7,7 +7,10 @@
  * as a bed made by another code or placed at random comes), and run with the kernel keeping
  * that order (keep_order: as before it renumbered its particles) and renumbering them in the
  * order of its cells; with two threads, the share of the second thread's particles in the band
- * the first thread moves. Prints figures; never fails on time.
+ * the first thread moves. Renumbered, it runs again with the richer contact law: rolling
+ * resistance (μr 0.1) and a contact bond on every touching pair (strong enough that none
+ * breaks at rest: each contact pays the whole law at every step). Prints figures; never fails
+ * on time.
  */
 #include "../twin/twin_internal.h"
 
@@ -85,7 +88,7 @@ static int make_packing(struct tw_dem *d, int n, int threads)
 /* The settled bed of `from` loaded into d in the order perm (d's particle q is from's perm[q]):
  * positions, velocities, radii, at rest in its box; no contact history. */
 static int load_shuffled(struct tw_dem *d, const struct tw_dem *from, const int *perm, int threads,
-			 int keep_order)
+			 int keep_order, int rich)
 {
 	int rc = tw_dem_alloc(d, from->n, threads);
 
@@ -105,8 +108,25 @@ static int load_shuffled(struct tw_dem *d, const struct tw_dem *from, const int 
 	tw_dem_masses(d, 2600, 1);
 	d->skin = from->skin;
 	d->keep_order = keep_order;
+	if (rich) {
+		d->roll_mu = 0.1;
+		d->bond_sn = d->bond_ss = 1e6;
+		rc = tw_dem_bond_contacts(d);
+		if (rc < 0)
+			return rc;
+	}
 	return 0;
 }
+
+/* The runs: the order as loaded kept, or renumbered by cell; the plain law or the richer. */
+static const struct run {
+	int keep, rich;
+	const char *what;
+} runs[] = {
+	{1, 0, "order kept"},
+	{0, 0, "renumbered by cell"},
+	{0, 1, "renumbered by cell, rolling resistance and bonds"},
+};
 
 /* A random permutation of n (Fisher–Yates, seeded). */
 static int *shuffle(int n)
@@ -141,13 +161,14 @@ int main(void)
 		fprintf(stderr, "bench_twin_dem: %s\n", tc_err_msg());
 		return 1;
 	}
-	for (int keep = 1; keep >= 0; keep--)
+	for (size_t q = 0; q < sizeof(runs) / sizeof(runs[0]); q++)
 		for (int threads = 1; threads <= 2; threads++) {
+			const int keep = runs[q].keep;
 			long steps = 3000;
 			double w0, w, c0, c, contacts, band = 0;
 			int reb;
 
-			if (load_shuffled(&d, &bed, perm, threads, keep) < 0) {
+			if (load_shuffled(&d, &bed, perm, threads, keep, runs[q].rich) < 0) {
 				fprintf(stderr, "bench_twin_dem: %s\n", tc_err_msg());
 				return 1;
 			}
@@ -166,7 +187,7 @@ int main(void)
 			       "random order, %s, %d thread%s: %.2f M particle-steps/s in all, "
 			       "%.2f M per core (%ld steps in %.2f s, %d list rebuilds); %.2f M "
 			       "per CPU-second given (load average %.1f on %ld cores)",
-			       n, 2 * contacts, keep ? "order kept" : "renumbered by cell", threads,
+			       n, 2 * contacts, runs[q].what, threads,
 			       threads > 1 ? "s" : "", n * steps / w / 1e6,
 			       n * steps / w / 1e6 / threads, steps, w, d.rebuilds - reb,
 			       n * steps / c / 1e6, load_average(), sysconf(_SC_NPROCESSORS_ONLN));
@@ -177,6 +198,9 @@ int main(void)
 				printf("; %ld renumberings, %.1f %% of the particles moved each",
 				       d.reorders,
 				       d.reorders ? 100.0 * d.reordered / d.reorders / n : 0);
+			if (runs[q].rich)
+				printf("; %d bonds formed, %d intact", d.bonded,
+				       tw_dem_count_bonds(&d));
 			printf("\n");
 			tw_dem_free(&d);
 		}

@@ -858,14 +858,12 @@ static void pairs_any(struct tw_dem *d, int k0, int k1)
 static inline __attribute__((always_inline)) void
 pair_loop_rich(int k0, int k1, const int *restrict pi, const int *restrict pj,
 	       const double *restrict x, const double *restrict v, const double *restrict w,
-	       const double *restrict r, const double *restrict knl, double *restrict h, size_t m,
+	       const double *restrict r, const double *restrict knl, double *restrict fta,
+	       double *restrict ftb, double *restrict ftc, double *restrict mra,
+	       double *restrict mrb, double *restrict mrc, double *restrict bnd,
 	       double *restrict out, double *restrict mom, double dt, double kr, double mu,
 	       double mur, double sn, double ss)
 {
-	double *restrict fta = h, *restrict ftb = h + m, *restrict ftc = h + 2 * m;
-	double *restrict mra = h + 3 * m, *restrict mrb = h + 4 * m, *restrict mrc = h + 5 * m;
-	double *restrict bnd = h + 6 * m;
-
 	for (int k = k0; k < k1; k++) {
 		const int i = pi[k], j = pj[k];
 		const double ri = r[i], rj = r[j], rs = ri + rj, rb = ri < rj ? ri : rj;
@@ -880,8 +878,8 @@ pair_loop_rich(int k0, int k1, const int *restrict pi, const int *restrict pj,
 		const double Rb = ri * rj / rs, krr = ks * Rb * Rb;
 		const double wix = w[3 * i], wiy = w[3 * i + 1], wiz = w[3 * i + 2];
 		const double wjx = w[3 * j], wjy = w[3 * j + 1], wjz = w[3 * j + 2];
-		double vcx, vcy, vcz, vn, ft0, ft1, ft2, fdot, ftm, lim, sc, fo;
-		double tx, ty, tz, tn, m0, m1, m2, mdot, mm, mlim, msc;
+		double vcx, vcy, vcz, vn, ft0, ft1, ft2, fdot, ftm, lim, slip, sc, fo;
+		double tx, ty, tz, tn, m0, m1, m2, mdot, mm, mlim, mslip, msc;
 		int bond, on;
 
 		vcx = v[3 * j] - v[3 * i] - rj * (wjy * nz - wjz * ny) - ri * (wiy * nz - wiz * ny);
@@ -901,13 +899,14 @@ pair_loop_rich(int k0, int k1, const int *restrict pi, const int *restrict pj,
 		bond = was & !(-fn > tsn) & !(ftm > tss * tss);
 		on = bond | touch;
 		lim = mu * fn;
-		sc = !bond && ftm > lim * lim ? lim / sqrt(ftm) : 1.0;
+		slip = lim / sqrt(ftm);
+		sc = !bond & (ftm > lim * lim) ? slip : 1.0;
 		ft0 = on ? ft0 * sc : 0.0;
 		ft1 = on ? ft1 * sc : 0.0;
 		ft2 = on ? ft2 * sc : 0.0;
 		fo = on ? fn : 0.0;
 		fta[k] = ft0, ftb[k] = ft1, ftc[k] = ft2;
-		bnd[k] = bond ? 1.0 : 0.0;
+		bnd[k] = (double)bond; /* (bond ? 1.0 : 0.0 is not vectorised by GCC 12) */
 		/* the rolling moment: j's rotation relative to i's this step, less its twist */
 		tx = (wjx - wix) * dt, ty = (wjy - wiy) * dt, tz = (wjz - wiz) * dt;
 		tn = tx * nx + ty * ny + tz * nz;
@@ -919,12 +918,13 @@ pair_loop_rich(int k0, int k1, const int *restrict pi, const int *restrict pj,
 		m2 -= mdot * nz + krr * tz;
 		mm = m0 * m0 + m1 * m1 + m2 * m2;
 		mlim = mur * Rb * (fn > 0 ? fn : 0.0);
-		msc = mm > mlim * mlim ? mlim / sqrt(mm) : 1.0;
+		mslip = mlim / sqrt(mm);
+		msc = mm > mlim * mlim ? mslip : 1.0;
 		m0 = on ? m0 * msc : 0.0;
 		m1 = on ? m1 * msc : 0.0;
 		m2 = on ? m2 * msc : 0.0;
 		mra[k] = m0, mrb[k] = m1, mrc[k] = m2;
-		mom[4 * k] = m0, mom[4 * k + 1] = m1, mom[4 * k + 2] = m2, mom[4 * k + 3] = 0.0;
+		mom[4 * k] = m0, mom[4 * k + 1] = m1, mom[4 * k + 2] = m2;
 		out[8 * k] = fo * nx + ft0;
 		out[8 * k + 1] = fo * ny + ft1;
 		out[8 * k + 2] = fo * nz + ft2;
@@ -936,9 +936,13 @@ pair_loop_rich(int k0, int k1, const int *restrict pi, const int *restrict pj,
 	}
 }
 
+/* The history's columns as parameters of their own: restrict pointers derived inside the loop
+ * leave GCC unsure they do not alias, and it does not vectorise. */
 #define RICH_ARGS(d)                                                                           \
-	d->nb_i, d->nb_j, d->x, d->v, d->w, d->r, d->nb_kn, d->nb_ft, (size_t)d->nb_n,         \
-	    d->nb_out, d->nb_mom, d->dt, 1.0 / d->kn_ks, d->mu, d->roll_mu, d->bond_sn, d->bond_ss
+	d->nb_i, d->nb_j, d->x, d->v, d->w, d->r, d->nb_kn, HCOL(d, 0), HCOL(d, 1), HCOL(d, 2),  \
+	    HCOL(d, 3), HCOL(d, 4), HCOL(d, 5), HCOL(d, 6), d->nb_out, d->nb_mom, d->dt,         \
+	    1.0 / d->kn_ks, d->mu, d->roll_mu, d->bond_sn, d->bond_ss
+#define HCOL(d, c) (d->nb_ft + (size_t)(c) * d->nb_n)
 
 static void pairs_rich_any(struct tw_dem *d, int k0, int k1)
 {
@@ -960,6 +964,7 @@ pairs_rich_avx512(struct tw_dem *d, int k0, int k1)
 }
 #endif
 #undef RICH_ARGS
+#undef HCOL
 
 #if defined(__x86_64__) && defined(__GNUC__)
 /*
@@ -1300,8 +1305,11 @@ static int moment_records(struct tw_dem *d)
 		d->nb_mom = NULL;
 		return 0;
 	}
-	if (!d->nb_mom && !(d->nb_mom = aligned_alloc(64, bytes)))
-		return tc_err(-ENOMEM, "twin: out of memory for the contacts' moments");
+	if (!d->nb_mom) {
+		if (!(d->nb_mom = aligned_alloc(64, bytes)))
+			return tc_err(-ENOMEM, "twin: out of memory for the contacts' moments");
+		memset(d->nb_mom, 0, bytes); /* each record's fourth lane, summed but not used */
+	}
 	return 0;
 }
 
