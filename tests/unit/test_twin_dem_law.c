@@ -13,7 +13,9 @@
  *  - a rolling moment goes on across a renumbering that swaps its contact's two ends as it
  *    would without one; a shaken bed with bonds and rolling resistance, some bonds broken and
  *    some moments capped, gives the same bits loaded in random order and in order, on one
- *    thread and two, on every vector path the CPU runs.
+ *    thread and two, on every vector path the CPU runs;
+ *  - what a user calibrates by: on a small regular sample's triaxial test, rolling resistance
+ *    raises the friction angle and bonds raise the cohesion.
  */
 #include <setjmp.h>
 #include <stdarg.h>
@@ -27,6 +29,7 @@
 #include <string.h>
 
 #include "../../twin/twin_internal.h"
+#include "../../twin/twin_triaxial.h"
 
 /* Two spheres along x, j (id 1) at r1 + r2 + gap from i (id 0), held: their velocities and
  * angular velocities stay as set, the forces on them are computed. */
@@ -616,6 +619,85 @@ static void a_bonded_rolling_bed_gives_the_same_bits_in_any_order_and_path(void 
 	tw_dem_free(&a);
 }
 
+/* ---- what the parameters do to a triaxial test ---------------------------------------------- */
+
+/* The peak deviator (kPa) of test_twin_triaxial.c's face-centred cubic sample (3 cells, spheres
+ * of 5 mm, friction 0.45, free to rotate) at s3, with rolling friction mur and bonds of
+ * strength sb (Pa, tensile and shear alike) made at the consolidated state. */
+static double fcc_peak(double s3, double mur, double sb)
+{
+	enum { CELLS = 3, M = 2 * CELLS + 1 };
+	const double r = 5e-3, a = 2 * M_SQRT2 * r;
+	struct tw_dem d;
+	struct tc_triaxial_test *t = calloc(1, sizeof(*t));
+	double peak;
+	int n = 0;
+
+	assert_non_null(t);
+	assert_int_equal(tw_dem_alloc(&d, (M * M * M + 1) / 2, 1), 0);
+	for (int i = 0; i < M; i++)
+		for (int j = 0; j < M; j++)
+			for (int k = 0; k < M; k++) {
+				if ((i + j + k) % 2)
+					continue;
+				d.x[3 * n] = r + i * a / 2;
+				d.x[3 * n + 1] = r + j * a / 2;
+				d.x[3 * n + 2] = r + k * a / 2;
+				d.r[n++] = r;
+			}
+	for (int k = 0; k < 3; k++) {
+		d.lo[k] = 0;
+		d.hi[k] = CELLS * a + 2 * r;
+		d.wall_on[2 * k] = d.wall_on[2 * k + 1] = 1;
+	}
+	d.E = 300e6;
+	d.kn_ks = 1.4;
+	d.damp = 0.7;
+	d.skin = 0.2 * r;
+	d.roll_mu = mur;
+	d.bond_sn = d.bond_ss = sb;
+	tw_dem_masses(&d, 2600, 1);
+	assert_int_equal(tw_dem_neighbours(&d), 0);
+	assert_int_equal(tw_triaxial_test_sample(&d, 2600, 0.45, s3, 0.01, t), 0);
+	assert_int_equal(t->bonds > 0, sb > 0);
+	peak = t->peak_deviator_kPa;
+	tw_dem_free(&d);
+	free(t);
+	return peak;
+}
+
+/* The envelope of the fcc sample's peaks at 50 and 100 kPa: φ (degrees) and c (kPa). */
+static void fcc_envelope(double mur, double sb, double *phi, double *c)
+{
+	const double s3[2] = {50e3, 100e3};
+	double q[2], rms;
+
+	for (int k = 0; k < 2; k++)
+		q[k] = 1e3 * fcc_peak(s3[k], mur, sb);
+	assert_int_equal(tc_mohr_coulomb_fit(s3, q, 2, phi, c, &rms), 0);
+	*c /= 1e3;
+	print_message("fcc, rolling friction %.2f, bonds %.0f kPa: peaks %.1f, %.1f kPa; φ %.1f°, "
+		      "c %.1f kPa\n",
+		      mur, sb / 1e3, q[0] / 1e3, q[1] / 1e3, *phi, *c);
+}
+
+/* Free to rotate, the fcc sample's spheres roll at its peak (test_twin_triaxial.c); rolling
+ * resistance holds them, and the peak rises towards the sliding mechanism's in proportion
+ * to σ3: a larger φ, no cohesion. Bonds hold the contacts from sliding up to a strength that
+ * does not depend on σ3: the peaks rise by about the same, a cohesion. */
+static void rolling_friction_raises_phi_and_bonds_raise_c(void **state)
+{
+	double phi0, c0, phir, cr, phib, cb;
+
+	(void)state;
+	fcc_envelope(0, 0, &phi0, &c0);
+	fcc_envelope(0.3, 0, &phir, &cr);
+	fcc_envelope(0, 50e3, &phib, &cb);
+	assert_true(phir > phi0 + 1.0);
+	assert_true(fabs(cr) < 5.0 && fabs(c0) < 5.0);
+	assert_true(cb > c0 + 10.0);
+}
+
 int main(void)
 {
 	const struct CMUnitTest tests[] = {
@@ -628,6 +710,7 @@ int main(void)
 		cmocka_unit_test(a_bonded_wall_with_rolling_resistance_shears_at_its_closed_form),
 		cmocka_unit_test(a_rolling_moment_goes_on_across_a_renumbering),
 		cmocka_unit_test(a_bonded_rolling_bed_gives_the_same_bits_in_any_order_and_path),
+		cmocka_unit_test(rolling_friction_raises_phi_and_bonds_raise_c),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
 }
