@@ -842,13 +842,14 @@ static void pairs_any(struct tw_dem *d, int k0, int k1)
 
 /*
  * The richer law, pair by pair, as pair_loop with two more terms (struct tw_dem: roll_mu,
- * bond_sn, bond_ss), h the pair history's TW_HCOLS columns of m:
- *  - a linear contact bond (h column 6): while intact the pair is in contact at any distance
+ * bond_sn, bond_ss), on the pair history's columns (nb_ft: the spring fta-ftc, the rolling
+ * moment mra-mrc, the bond bnd):
+ *  - a linear contact bond (bnd): while intact the pair is in contact at any distance
  *    (fn = kn (r1 + r2 - d), negative in tension) and does not slide (the spring is not
  *    capped); it breaks for good at the step where the tension -fn exceeds bond_sn π r̄² or
  *    the spring's trial force bond_ss π r̄², and that step's force is already the frictional
  *    contact's (none if apart, the spring capped at μ fn if pressed);
- *  - rolling resistance (PFC's rrlinear, columns 3-5): the moment on j, in the current contact
+ *  - rolling resistance (PFC's rrlinear, mra-mrc): the moment on j, in the current contact
  *    plane, less kr = ks R̄² (R̄ = ri rj / (ri + rj)) times the increment of j's rotation
  *    relative to i's in that plane ((ωj − ωi) dt less its twist), capped at
  *    roll_mu R̄ max(fn, 0); j takes +M, i −M (mom, 4 per pair).
