@@ -80,7 +80,7 @@ void tw_dem_free(struct tw_dem *d)
 	free(d->wall_hist);
 	free(d->nb_i);
 	free(d->nb_out);
-	free(d->nb_mom);
+	free(d->nb_fix);
 	free(d->in_start);
 	free(d->in_k);
 	free(d->blk);
@@ -267,9 +267,9 @@ static int index_pairs(struct tw_dem *d)
 		ik[cur[d->nb_j[k]]++] = k;
 	free(cur);
 	choose_split(d);
-	free(d->nb_i), free(d->in_k), free(d->in_start), free(d->nb_out), free(d->nb_mom);
+	free(d->nb_i), free(d->in_k), free(d->in_start), free(d->nb_out), free(d->nb_fix);
 	d->nb_i = pi, d->in_k = ik, d->in_start = is, d->nb_out = out;
-	d->nb_mom = NULL; /* made at the next step that needs it (tw_dem_step) */
+	d->nb_fix = NULL; /* made at the next step that needs it (tw_dem_step) */
 	return 0;
 }
 
@@ -725,7 +725,7 @@ int tw_dem_neighbours(struct tw_dem *d)
 	free(old_j);
 	free(old_ft);
 	free(d->nb_kn);
-	d->nb_kn = malloc((size_t)m * sizeof(double) + 8);
+	d->nb_kn = malloc(2 * (size_t)m * sizeof(double) + 8); /* kn, then R̄ (the richer law) */
 	if (!d->nb_kn) {
 		free(ns), free(nj), free(nft);
 		d->nb_start = NULL, d->nb_j = NULL, d->nb_ft = NULL;
@@ -735,6 +735,7 @@ int tw_dem_neighbours(struct tw_dem *d)
 		for (int k = ns[i]; k < ns[i + 1]; k++) {
 			double ks;
 			tw_dem_contact_k(d, d->r[i], d->r[nj[k]], &d->nb_kn[k], &ks);
+			d->nb_kn[(size_t)m + k] = d->r[i] * d->r[nj[k]] / (d->r[i] + d->r[nj[k]]);
 		}
 	for (int i = 0; i < n; i++) {
 		int near = 0;
@@ -850,20 +851,25 @@ static void pairs_any(struct tw_dem *d, int k0, int k1)
  *    the spring's trial force bond_ss π r̄², and that step's force is already the frictional
  *    contact's (none if apart, the spring capped at μ fn if pressed);
  *  - rolling resistance (PFC's rrlinear, mra-mrc): the moment on j, in the current contact
- *    plane, less kr = ks R̄² (R̄ = ri rj / (ri + rj)) times the increment of j's rotation
- *    relative to i's in that plane ((ωj − ωi) dt less its twist), capped at
- *    roll_mu R̄ max(fn, 0); j takes +M, i −M (mom, 4 per pair).
- * No branch, as pair_loop: GCC vectorises it for each target (pairs_rich_*), and, compiled
- * without fused multiply-adds, every one gives the same bits.
+ *    plane, less kr = ks R̄² (R̄ = ri rj / (ri + rj), Rbl: at the list's build) times the
+ *    increment of j's rotation relative to i's in that plane ((ωj − ωi) dt less its twist),
+ *    capped at roll_mu R̄ max(fn, 0); j takes +M, i −M (the particle phase sums mra-mrc).
+ * Two passes: the first, without a branch, takes every pair as if neither its spring nor its
+ * moment were at its cap and marks those that are (fix); GCC vectorises it for each target
+ * (pairs_rich_*). The second scales the few marked pairs' spring and moment to their caps and
+ * writes their records again (rich_cap), as pairs_avx2 skips the division of a group where no
+ * pair slips: in a packing at rest most are below their caps. Compiled without fused
+ * multiply-adds, every path gives the same bits.
  */
 static inline __attribute__((always_inline)) void
 pair_loop_rich(int k0, int k1, const int *restrict pi, const int *restrict pj,
 	       const double *restrict x, const double *restrict v, const double *restrict w,
-	       const double *restrict r, const double *restrict knl, double *restrict fta,
-	       double *restrict ftb, double *restrict ftc, double *restrict mra,
-	       double *restrict mrb, double *restrict mrc, double *restrict bnd,
-	       double *restrict out, double *restrict mom, double dt, double kr, double mu,
-	       double mur, double sn, double ss)
+	       const double *restrict r, const double *restrict knl, const double *restrict Rbl,
+	       double *restrict fta, double *restrict ftb, double *restrict ftc,
+	       double *restrict mra, double *restrict mrb, double *restrict mrc,
+	       double *restrict bnd, double *restrict out,
+	       double *restrict fix, double dt, double kr, double mu, double mur, double sn,
+	       double ss)
 {
 	for (int k = k0; k < k1; k++) {
 		const int i = pi[k], j = pj[k];
@@ -876,11 +882,11 @@ pair_loop_rich(int k0, int k1, const int *restrict pi, const int *restrict pj,
 		const double nx = dx * inv, ny = dy * inv, nz = dz * inv;
 		const double kn = knl[k], ks = kn * kr, fn = kn * (rs - dist);
 		const double area = M_PI * rb * rb, tsn = sn * area, tss = ss * area;
-		const double Rb = ri * rj / rs, krr = ks * Rb * Rb;
+		const double Rb = Rbl[k], krr = ks * Rb * Rb;
 		const double wix = w[3 * i], wiy = w[3 * i + 1], wiz = w[3 * i + 2];
 		const double wjx = w[3 * j], wjy = w[3 * j + 1], wjz = w[3 * j + 2];
-		double vcx, vcy, vcz, vn, ft0, ft1, ft2, fdot, ftm, lim, slip, sc, fo;
-		double tx, ty, tz, tn, m0, m1, m2, mdot, mm, mlim, mslip, msc;
+		double vcx, vcy, vcz, vn, ft0, ft1, ft2, fdot, ftm, lim, fo;
+		double tx, ty, tz, tn, m0, m1, m2, mdot, mm, mlim;
 		int bond, on;
 
 		vcx = v[3 * j] - v[3 * i] - rj * (wjy * nz - wjz * ny) - ri * (wiy * nz - wiz * ny);
@@ -900,11 +906,9 @@ pair_loop_rich(int k0, int k1, const int *restrict pi, const int *restrict pj,
 		bond = was & !(-fn > tsn) & !(ftm > tss * tss);
 		on = bond | touch;
 		lim = mu * fn;
-		slip = lim / sqrt(ftm);
-		sc = !bond & (ftm > lim * lim) ? slip : 1.0;
-		ft0 = on ? ft0 * sc : 0.0;
-		ft1 = on ? ft1 * sc : 0.0;
-		ft2 = on ? ft2 * sc : 0.0;
+		ft0 = on ? ft0 : 0.0;
+		ft1 = on ? ft1 : 0.0;
+		ft2 = on ? ft2 : 0.0;
 		fo = on ? fn : 0.0;
 		fta[k] = ft0, ftb[k] = ft1, ftc[k] = ft2;
 		bnd[k] = (double)bond; /* (bond ? 1.0 : 0.0 is not vectorised by GCC 12) */
@@ -919,13 +923,11 @@ pair_loop_rich(int k0, int k1, const int *restrict pi, const int *restrict pj,
 		m2 -= mdot * nz + krr * tz;
 		mm = m0 * m0 + m1 * m1 + m2 * m2;
 		mlim = mur * Rb * (fn > 0 ? fn : 0.0);
-		mslip = mlim / sqrt(mm);
-		msc = mm > mlim * mlim ? mslip : 1.0;
-		m0 = on ? m0 * msc : 0.0;
-		m1 = on ? m1 * msc : 0.0;
-		m2 = on ? m2 * msc : 0.0;
+		m0 = on ? m0 : 0.0;
+		m1 = on ? m1 : 0.0;
+		m2 = on ? m2 : 0.0;
 		mra[k] = m0, mrb[k] = m1, mrc[k] = m2;
-		mom[4 * k] = m0, mom[4 * k + 1] = m1, mom[4 * k + 2] = m2;
+		fix[k] = (double)(on & ((!bond & (ftm > lim * lim)) | (mm > mlim * mlim)));
 		out[8 * k] = fo * nx + ft0;
 		out[8 * k + 1] = fo * ny + ft1;
 		out[8 * k + 2] = fo * nz + ft2;
@@ -937,17 +939,68 @@ pair_loop_rich(int k0, int k1, const int *restrict pi, const int *restrict pj,
 	}
 }
 
+/* The second pass on pair k: its spring (if it slides: unbonded, above μ fn) and its moment
+ * (above μr R̄ fn) scaled to their caps, its record and moment written again; the normal, the
+ * force and the caps as the first pass computed them, operation by operation. */
+static void rich_cap(const struct tw_dem *d, int k, double *restrict h, size_t m,
+		     double *restrict out)
+{
+	const int i = d->nb_i[k], j = d->nb_j[k];
+	const double *x = d->x, ri = d->r[i], rj = d->r[j], rs = ri + rj;
+	const double dx = x[3 * j] - x[3 * i], dy = x[3 * j + 1] - x[3 * i + 1],
+		     dz = x[3 * j + 2] - x[3 * i + 2];
+	const double d2 = dx * dx + dy * dy + dz * dz;
+	const double inv = 1.0 / sqrt(d2), dist = d2 * inv;
+	const double nx = dx * inv, ny = dy * inv, nz = dz * inv;
+	const double fn = d->nb_kn[k] * (rs - dist), lim = d->mu * fn;
+	const double mlim = d->roll_mu * d->nb_kn[m + k] * (fn > 0 ? fn : 0.0);
+	double ft0 = h[k], ft1 = h[m + k], ft2 = h[2 * m + k];
+	double m0 = h[3 * m + k], m1 = h[4 * m + k], m2 = h[5 * m + k];
+	const double ftm = ft0 * ft0 + ft1 * ft1 + ft2 * ft2, mm = m0 * m0 + m1 * m1 + m2 * m2;
+
+	if (h[6 * m + k] == 0.0 && ftm > lim * lim) {
+		const double sc = lim / sqrt(ftm);
+
+		ft0 *= sc, ft1 *= sc, ft2 *= sc;
+		h[k] = ft0, h[m + k] = ft1, h[2 * m + k] = ft2;
+		out[8 * k] = fn * nx + ft0;
+		out[8 * k + 1] = fn * ny + ft1;
+		out[8 * k + 2] = fn * nz + ft2;
+		out[8 * k + 3] = ny * ft2 - nz * ft1;
+		out[8 * k + 4] = nz * ft0 - nx * ft2;
+		out[8 * k + 5] = nx * ft1 - ny * ft0;
+	}
+	if (mm > mlim * mlim) {
+		const double msc = mlim / sqrt(mm);
+
+		m0 *= msc, m1 *= msc, m2 *= msc;
+		h[3 * m + k] = m0, h[4 * m + k] = m1, h[5 * m + k] = m2;
+	}
+}
+
 /* The history's columns as parameters of their own: restrict pointers derived inside the loop
  * leave GCC unsure they do not alias, and it does not vectorise. */
-#define RICH_ARGS(d)                                                                           \
-	d->nb_i, d->nb_j, d->x, d->v, d->w, d->r, d->nb_kn, HCOL(d, 0), HCOL(d, 1), HCOL(d, 2),  \
-	    HCOL(d, 3), HCOL(d, 4), HCOL(d, 5), HCOL(d, 6), d->nb_out, d->nb_mom, d->dt,         \
-	    1.0 / d->kn_ks, d->mu, d->roll_mu, d->bond_sn, d->bond_ss
 #define HCOL(d, c) (d->nb_ft + (size_t)(c) * d->nb_n)
+#define RICH_ARGS(d)                                                                           \
+	d->nb_i, d->nb_j, d->x, d->v, d->w, d->r, d->nb_kn, d->nb_kn + d->nb_n, HCOL(d, 0),     \
+	    HCOL(d, 1), HCOL(d, 2), HCOL(d, 3), HCOL(d, 4), HCOL(d, 5), HCOL(d, 6), d->nb_out,   \
+	    d->nb_fix, d->dt, 1.0 / d->kn_ks, d->mu,                                             \
+	    d->roll_mu, d->bond_sn, d->bond_ss
+
+/* The pairs the first pass marked, scaled to their caps. */
+static void rich_caps(struct tw_dem *d, int k0, int k1)
+{
+	const double *fix = d->nb_fix;
+
+	for (int k = k0; k < k1; k++)
+		if (fix[k] != 0.0)
+			rich_cap(d, k, d->nb_ft, (size_t)d->nb_n, d->nb_out);
+}
 
 static void pairs_rich_any(struct tw_dem *d, int k0, int k1)
 {
 	pair_loop_rich(k0, k1, RICH_ARGS(d));
+	rich_caps(d, k0, k1);
 }
 
 #if defined(__x86_64__) && defined(__GNUC__)
@@ -956,12 +1009,14 @@ static void pairs_rich_any(struct tw_dem *d, int k0, int k1)
 static __attribute__((target("avx2"))) void pairs_rich_avx2(struct tw_dem *d, int k0, int k1)
 {
 	pair_loop_rich(k0, k1, RICH_ARGS(d));
+	rich_caps(d, k0, k1);
 }
 
 static __attribute__((target("avx512f,avx512vl,avx512dq"))) void
 pairs_rich_avx512(struct tw_dem *d, int k0, int k1)
 {
 	pair_loop_rich(k0, k1, RICH_ARGS(d));
+	rich_caps(d, k0, k1);
 }
 #endif
 #undef RICH_ARGS
@@ -1295,22 +1350,20 @@ static void (*pair_law(const struct tw_dem *d))(struct tw_dem *, int, int)
 	return pairs_rich_any;
 }
 
-/* The richer law's moment records (4 per pair), made after each list build; none for the
- * plain law (the particle phase sums them where they are). 0 or -ENOMEM. */
-static int moment_records(struct tw_dem *d)
+/* The richer law's marks of the pairs at a cap (one per pair), made after each list build;
+ * none for the plain law (the particle phase sums the rolling moments where they are). 0 or
+ * -ENOMEM. */
+static int cap_marks(struct tw_dem *d)
 {
-	size_t bytes = ((size_t)d->nb_n * 4 * sizeof(double) + 63) / 64 * 64 + 64;
+	size_t bytes = ((size_t)d->nb_n * sizeof(double) + 63) / 64 * 64 + 64;
 
 	if (d->law == d->pairs) {
-		free(d->nb_mom);
-		d->nb_mom = NULL;
+		free(d->nb_fix);
+		d->nb_fix = NULL;
 		return 0;
 	}
-	if (!d->nb_mom) {
-		if (!(d->nb_mom = aligned_alloc(64, bytes)))
-			return tc_err(-ENOMEM, "twin: out of memory for the contacts' moments");
-		memset(d->nb_mom, 0, bytes); /* each record's fourth lane, summed but not used */
-	}
+	if (!d->nb_fix && !(d->nb_fix = aligned_alloc(64, bytes)))
+		return tc_err(-ENOMEM, "twin: out of memory for the contacts' marks");
 	return 0;
 }
 
@@ -1486,15 +1539,20 @@ wall_touch(const v4d *X, double ri, const v4d *lo, const v4d *hi, unsigned on)
 			       (pl[2] & 16) | (ph[2] & 32));
 }
 
-/* Particles [i0, i1) (i0 a multiple of TW_BLK): their contacts summed, walls, gravity,
- * damping, the update; the blocks' diagnostics (normal force, contacts, unbalanced force). */
+/* Particles [i0, i1) (i0 a multiple of TW_BLK): their contacts summed (rich: with the richer
+ * law's rolling moments, in the same loops), walls, gravity, damping, the update; the blocks'
+ * diagnostics (normal force, contacts, unbalanced force). */
 static inline __attribute__((always_inline)) void particles_body(struct tw_dem *d, int i0, int i1,
-								 struct tw_wall_log *wl)
+								 struct tw_wall_log *wl,
+								 const int rich)
 {
 	double *restrict f = d->f, *restrict tq = d->tq, *restrict v = d->v, *restrict w = d->w;
 	double *restrict x = d->x;
 	const double *restrict m = d->m, *restrict minv = d->minv, *restrict Iinv = d->Iinv;
-	const double *restrict r = d->r, *restrict out = d->nb_out, *restrict mom = d->nb_mom;
+	const double *restrict r = d->r, *restrict out = d->nb_out;
+	const size_t nm = (size_t)d->nb_n;
+	const double *restrict mra = d->nb_ft + 3 * nm, *restrict mrb = d->nb_ft + 4 * nm,
+			       *restrict mrc = d->nb_ft + 5 * nm;
 	const int *restrict start = d->nb_start, *restrict in_start = d->in_start,
 			    *restrict in_k = d->in_k;
 	const unsigned char *restrict near = d->near_wall;
@@ -1522,28 +1580,30 @@ static inline __attribute__((always_inline)) void particles_body(struct tw_dem *
 			const v4d m_in1 = {-1, -1, -1, ri}, m_in2 = {ri, ri, 0, 0};
 			const v4d m_own1 = {1, 1, 1, ri}, m_own2 = {ri, ri, -1, -1};
 			v4d in1 = {0, 0, 0, 0}, in2 = {0, 0, 0, 0}, own1 = {0, 0, 0, 0};
-			v4d own2 = {0, 0, csum, ncon};
+			v4d own2 = {0, 0, csum, ncon}, M = {0, 0, 0, 0};
 
 			for (int q = in_start[i]; q < in_start[i + 1]; q++) {
 				const v4d *o = (const v4d *)(out + 8 * (size_t)in_k[q]);
 				in1 -= o[0] * m_in1;
 				in2 -= o[1] * m_in2;
+				if (rich) { /* the rolling moments: +M on j, −M on i */
+					const int kq = in_k[q];
+					const v4d mq = {mra[kq], mrb[kq], mrc[kq], 0};
+					M += mq;
+				}
 			}
 			for (int k = start[i]; k < start[i + 1]; k++) {
 				const v4d *o = (const v4d *)(out + 8 * (size_t)k);
 				own1 -= o[0] * m_own1;
 				own2 -= o[1] * m_own2;
+				if (rich) {
+					const v4d mk = {mra[k], mrb[k], mrc[k], 0};
+					M -= mk;
+				}
 			}
 			csum = own2[2], ncon = own2[3];
-			if (mom) { /* the richer law: the rolling moments, +M on j, −M on i */
-				v4d M = {0, 0, 0, 0};
-
-				for (int q = in_start[i]; q < in_start[i + 1]; q++)
-					M += *(const v4d *)(mom + 4 * (size_t)in_k[q]);
-				for (int k = start[i]; k < start[i + 1]; k++)
-					M -= *(const v4d *)(mom + 4 * (size_t)k);
+			if (rich)
 				in1[3] += M[0], in2[0] += M[1], in2[1] += M[2];
-			}
 			fi[0] = in1[0] + own1[0], fi[1] = in1[1] + own1[1],
 			fi[2] = in1[2] + own1[2];
 			ti[0] = in1[3] + own1[3], ti[1] = in2[0] + own2[0],
@@ -1587,14 +1647,20 @@ static inline __attribute__((always_inline)) void particles_body(struct tw_dem *
 
 static void particles_any(struct tw_dem *d, int i0, int i1, struct tw_wall_log *wl)
 {
-	particles_body(d, i0, i1, wl);
+	if (d->nb_fix)
+		particles_body(d, i0, i1, wl, 1);
+	else
+		particles_body(d, i0, i1, wl, 0);
 }
 
 #if defined(__x86_64__) && defined(__GNUC__)
 static __attribute__((target("avx2"))) void particles_avx2(struct tw_dem *d, int i0, int i1,
 							   struct tw_wall_log *wl)
 {
-	particles_body(d, i0, i1, wl);
+	if (d->nb_fix)
+		particles_body(d, i0, i1, wl, 1);
+	else
+		particles_body(d, i0, i1, wl, 0);
 }
 
 /* The same for AVX-512 (its 32 vector registers: fewer spills; the vectors are still four
@@ -1602,7 +1668,10 @@ static __attribute__((target("avx2"))) void particles_avx2(struct tw_dem *d, int
 static __attribute__((target("avx512f,avx512vl,avx512dq"))) void
 particles_avx512(struct tw_dem *d, int i0, int i1, struct tw_wall_log *wl)
 {
-	particles_body(d, i0, i1, wl);
+	if (d->nb_fix)
+		particles_body(d, i0, i1, wl, 1);
+	else
+		particles_body(d, i0, i1, wl, 0);
 }
 #endif
 
@@ -1862,7 +1931,7 @@ double tw_dem_step(struct tw_dem *d)
 		if (tw_dem_neighbours(d) < 0)
 			return NAN;
 	d->law = pair_law(d);
-	if (moment_records(d) < 0)
+	if (cap_marks(d) < 0)
 		return NAN;
 	p = d->pool;
 	if (p) {

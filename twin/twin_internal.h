@@ -396,8 +396,8 @@ struct tw_dem {
 	 * pair's ends swap) */
 	int *nb_start, *nb_j;
 	double *nb_ft;
-	double *nb_mom;		/* the richer law: each pair's rolling moment on j this step, 4
-				 * per pair (NULL until a step needs it) */
+	double *nb_fix;		/* the richer law: the pairs at a cap this step (NULL until a
+				 * step needs them) */
 	double *nb_kn;		/* normal stiffness of each listed pair (at the list's build) */
 	double *wall_kn;	/* each particle's normal and shear stiffness on a wall (the same) */
 	unsigned char *near_wall; /* particle within reach of a wall at the last list build */

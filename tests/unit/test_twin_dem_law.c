@@ -424,7 +424,7 @@ static int roll_past(int keep_order, int steps, double *moment)
 		tw_dem_step(&d);
 		if (d.reorders > before && k > 0)
 			swapped = k;
-		m = d.nb_mom[4 * 0 + 1];
+		m = d.nb_ft[4 * (size_t)d.nb_n + 0]; /* the moment's y, column 4 */
 		moment[k] = d.slot[0] == 1 ? m : -m;
 	}
 	tw_dem_free(&d);
