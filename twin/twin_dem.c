@@ -1004,18 +1004,16 @@ static void pairs_rich_any(struct tw_dem *d, int k0, int k1)
 }
 
 #if defined(__x86_64__) && defined(__GNUC__)
-/* The same loop compiled for AVX2 and for AVX-512 (GCC vectorises it four and eight pairs at
- * a time; no fused multiply-add is written, and ISO C does not contract): the same bits. */
-static __attribute__((target("avx2"))) void pairs_rich_avx2(struct tw_dem *d, int k0, int k1)
+/* The same loop compiled for AVX2 (GCC vectorises it four pairs at a time; no fused
+ * multiply-add is written, and ISO C does not contract): the same bits. */
+static __attribute__((target("avx2"))) void rich_loop_avx2(struct tw_dem *d, int k0, int k1)
 {
 	pair_loop_rich(k0, k1, RICH_ARGS(d));
-	rich_caps(d, k0, k1);
 }
 
-static __attribute__((target("avx512f,avx512vl,avx512dq"))) void
-pairs_rich_avx512(struct tw_dem *d, int k0, int k1)
+static __attribute__((target("avx2"))) void pairs_rich_avx2(struct tw_dem *d, int k0, int k1)
 {
-	pair_loop_rich(k0, k1, RICH_ARGS(d));
+	rich_loop_avx2(d, k0, k1);
 	rich_caps(d, k0, k1);
 }
 #endif
@@ -1320,6 +1318,150 @@ static __attribute__((target("avx512f"))) void pairs_avx512(struct tw_dem *d, in
 #undef CROSS
 	}
 	pairs_avx2(d, k, k1);
+}
+
+/*
+ * The richer law by hand for AVX-512, eight pairs at a time (GCC's vectorisation of
+ * pair_loop_rich loads each pair's particles a double at a time): the particles' rows read
+ * and the records written as pairs_avx512 does, the history's columns loaded and stored
+ * whole. The arithmetic is pair_loop_rich's, operation by operation, its selects masks: the
+ * same bits. The rest of a range goes through pair_loop_rich (for AVX2), the caps through
+ * rich_caps.
+ */
+static __attribute__((target("avx512f,avx512vl,avx512dq"))) void
+pairs_rich_avx512(struct tw_dem *d, int k0, int k1)
+{
+	const double *x = d->x, *v = d->v, *w = d->w, *r = d->r, *knl = d->nb_kn;
+	const size_t m = (size_t)d->nb_n;
+	const double *Rbl = d->nb_kn + m;
+	const int *pi = d->nb_i, *pj = d->nb_j;
+	double *fta = d->nb_ft, *ftb = fta + m, *ftc = ftb + m, *mra = ftc + m, *mrb = mra + m;
+	double *mrc = mrb + m, *bnd = mrc + m, *out = d->nb_out, *fix = d->nb_fix;
+	const Z dt = _mm512_set1_pd(d->dt), kr = _mm512_set1_pd(1.0 / d->kn_ks),
+		mu = _mm512_set1_pd(d->mu), mur = _mm512_set1_pd(d->roll_mu),
+		sn = _mm512_set1_pd(d->bond_sn), ss = _mm512_set1_pd(d->bond_ss),
+		pi_ = _mm512_set1_pd(M_PI), one = _mm512_set1_pd(1.0), zero = _mm512_setzero_pd();
+	int k = k0;
+
+	for (; k + 8 <= k1; k += 8) {
+		const int *ii = pi + k, *jj = pj + k;
+		Z xi, yi, zi, xj, yj, zj, vix, viy, viz, vjx, vjy, vjz, wix, wiy, wiz, wjx, wjy,
+		    wjz;
+		Z ri, rj, rs, rb, dx, dy, dz, d2, inv, dist, nx, ny, nz, kn, ks, fn, area, tsn, tss;
+		Z Rb, krr, vcx, vcy, vcz, vn, ft0, ft1, ft2, fdot, ftm, lim, fo, c[8];
+		Z tx, ty, tz, tn, m0, m1, m2, mdot, mm, mlim;
+		__mmask8 touch, was, bond, on, slip, roll;
+
+		columns3_8(x, ii, &xi, &yi, &zi);
+		columns3_8(x, jj, &xj, &yj, &zj);
+		ri = _mm512_i32gather_pd(_mm256_loadu_si256((const __m256i *)ii), r, 8);
+		rj = _mm512_i32gather_pd(_mm256_loadu_si256((const __m256i *)jj), r, 8);
+		rs = _mm512_add_pd(ri, rj);
+		rb = _mm512_min_pd(ri, rj); /* ri < rj ? ri : rj */
+		dx = _mm512_sub_pd(xj, xi);
+		dy = _mm512_sub_pd(yj, yi);
+		dz = _mm512_sub_pd(zj, zi);
+		d2 = _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(dx, dx), _mm512_mul_pd(dy, dy)),
+				   _mm512_mul_pd(dz, dz));
+		touch = _mm512_cmp_pd_mask(d2, _mm512_mul_pd(rs, rs), _CMP_NGE_UQ);
+		was = _mm512_cmp_pd_mask(_mm512_loadu_pd(bnd + k), zero, _CMP_NEQ_UQ);
+		inv = _mm512_div_pd(one, _mm512_sqrt_pd(d2));
+		dist = _mm512_mul_pd(d2, inv);
+		nx = _mm512_mul_pd(dx, inv);
+		ny = _mm512_mul_pd(dy, inv);
+		nz = _mm512_mul_pd(dz, inv);
+		kn = _mm512_loadu_pd(knl + k);
+		ks = _mm512_mul_pd(kn, kr);
+		fn = _mm512_mul_pd(kn, _mm512_sub_pd(rs, dist));
+		area = _mm512_mul_pd(_mm512_mul_pd(pi_, rb), rb);
+		tsn = _mm512_mul_pd(sn, area);
+		tss = _mm512_mul_pd(ss, area);
+		Rb = _mm512_loadu_pd(Rbl + k);
+		krr = _mm512_mul_pd(_mm512_mul_pd(ks, Rb), Rb);
+		columns3_8(v, ii, &vix, &viy, &viz);
+		columns3_8(v, jj, &vjx, &vjy, &vjz);
+		columns3_8(w, ii, &wix, &wiy, &wiz);
+		columns3_8(w, jj, &wjx, &wjy, &wjz);
+#define CROSS(a, b, c, e) _mm512_sub_pd(_mm512_mul_pd(a, b), _mm512_mul_pd(c, e))
+		vcx = _mm512_sub_pd(_mm512_sub_pd(_mm512_sub_pd(vjx, vix),
+						  _mm512_mul_pd(rj, CROSS(wjy, nz, wjz, ny))),
+				    _mm512_mul_pd(ri, CROSS(wiy, nz, wiz, ny)));
+		vcy = _mm512_sub_pd(_mm512_sub_pd(_mm512_sub_pd(vjy, viy),
+						  _mm512_mul_pd(rj, CROSS(wjz, nx, wjx, nz))),
+				    _mm512_mul_pd(ri, CROSS(wiz, nx, wix, nz)));
+		vcz = _mm512_sub_pd(_mm512_sub_pd(_mm512_sub_pd(vjz, viz),
+						  _mm512_mul_pd(rj, CROSS(wjx, ny, wjy, nx))),
+				    _mm512_mul_pd(ri, CROSS(wix, ny, wiy, nx)));
+		vn = _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(vcx, nx), _mm512_mul_pd(vcy, ny)),
+				   _mm512_mul_pd(vcz, nz));
+		vcx = _mm512_sub_pd(vcx, _mm512_mul_pd(vn, nx));
+		vcy = _mm512_sub_pd(vcy, _mm512_mul_pd(vn, ny));
+		vcz = _mm512_sub_pd(vcz, _mm512_mul_pd(vn, nz));
+		ft0 = _mm512_loadu_pd(fta + k);
+		ft1 = _mm512_loadu_pd(ftb + k);
+		ft2 = _mm512_loadu_pd(ftc + k);
+		fdot = _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(ft0, nx), _mm512_mul_pd(ft1, ny)),
+				     _mm512_mul_pd(ft2, nz));
+		ft0 = _mm512_sub_pd(ft0, _mm512_add_pd(_mm512_mul_pd(fdot, nx),
+						       _mm512_mul_pd(_mm512_mul_pd(ks, vcx), dt)));
+		ft1 = _mm512_sub_pd(ft1, _mm512_add_pd(_mm512_mul_pd(fdot, ny),
+						       _mm512_mul_pd(_mm512_mul_pd(ks, vcy), dt)));
+		ft2 = _mm512_sub_pd(ft2, _mm512_add_pd(_mm512_mul_pd(fdot, nz),
+						       _mm512_mul_pd(_mm512_mul_pd(ks, vcz), dt)));
+		ftm = _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(ft0, ft0), _mm512_mul_pd(ft1, ft1)),
+				    _mm512_mul_pd(ft2, ft2));
+		/* was & !(-fn > tsn) & !(ftm > tss²) */
+		bond = _mm512_mask_cmp_pd_mask(was, _mm512_sub_pd(zero, fn), tsn, _CMP_NGT_UQ);
+		bond = _mm512_mask_cmp_pd_mask(bond, ftm, _mm512_mul_pd(tss, tss), _CMP_NGT_UQ);
+		on = bond | touch;
+		lim = _mm512_mul_pd(mu, fn);
+		slip = _mm512_cmp_pd_mask(ftm, _mm512_mul_pd(lim, lim), _CMP_GT_OQ);
+		ft0 = _mm512_maskz_mov_pd(on, ft0);
+		ft1 = _mm512_maskz_mov_pd(on, ft1);
+		ft2 = _mm512_maskz_mov_pd(on, ft2);
+		fo = _mm512_maskz_mov_pd(on, fn);
+		_mm512_storeu_pd(fta + k, ft0);
+		_mm512_storeu_pd(ftb + k, ft1);
+		_mm512_storeu_pd(ftc + k, ft2);
+		_mm512_storeu_pd(bnd + k, _mm512_maskz_mov_pd(bond, one));
+		tx = _mm512_mul_pd(_mm512_sub_pd(wjx, wix), dt);
+		ty = _mm512_mul_pd(_mm512_sub_pd(wjy, wiy), dt);
+		tz = _mm512_mul_pd(_mm512_sub_pd(wjz, wiz), dt);
+		tn = _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(tx, nx), _mm512_mul_pd(ty, ny)),
+				   _mm512_mul_pd(tz, nz));
+		tx = _mm512_sub_pd(tx, _mm512_mul_pd(tn, nx));
+		ty = _mm512_sub_pd(ty, _mm512_mul_pd(tn, ny));
+		tz = _mm512_sub_pd(tz, _mm512_mul_pd(tn, nz));
+		m0 = _mm512_loadu_pd(mra + k);
+		m1 = _mm512_loadu_pd(mrb + k);
+		m2 = _mm512_loadu_pd(mrc + k);
+		mdot = _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(m0, nx), _mm512_mul_pd(m1, ny)),
+				     _mm512_mul_pd(m2, nz));
+		m0 = _mm512_sub_pd(m0, _mm512_add_pd(_mm512_mul_pd(mdot, nx), _mm512_mul_pd(krr, tx)));
+		m1 = _mm512_sub_pd(m1, _mm512_add_pd(_mm512_mul_pd(mdot, ny), _mm512_mul_pd(krr, ty)));
+		m2 = _mm512_sub_pd(m2, _mm512_add_pd(_mm512_mul_pd(mdot, nz), _mm512_mul_pd(krr, tz)));
+		mm = _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(m0, m0), _mm512_mul_pd(m1, m1)),
+				   _mm512_mul_pd(m2, m2));
+		mlim = _mm512_mul_pd(_mm512_mul_pd(mur, Rb),
+				     _mm512_maskz_mov_pd(_mm512_cmp_pd_mask(fn, zero, _CMP_GT_OQ), fn));
+		roll = _mm512_cmp_pd_mask(mm, _mm512_mul_pd(mlim, mlim), _CMP_GT_OQ);
+		_mm512_storeu_pd(mra + k, _mm512_maskz_mov_pd(on, m0));
+		_mm512_storeu_pd(mrb + k, _mm512_maskz_mov_pd(on, m1));
+		_mm512_storeu_pd(mrc + k, _mm512_maskz_mov_pd(on, m2));
+		_mm512_storeu_pd(fix + k, _mm512_maskz_mov_pd(on & ((~bond & slip) | roll), one));
+		c[0] = _mm512_add_pd(_mm512_mul_pd(fo, nx), ft0);
+		c[1] = _mm512_add_pd(_mm512_mul_pd(fo, ny), ft1);
+		c[2] = _mm512_add_pd(_mm512_mul_pd(fo, nz), ft2);
+		c[3] = CROSS(ny, ft2, nz, ft1);
+		c[4] = CROSS(nz, ft0, nx, ft2);
+		c[5] = CROSS(nx, ft1, ny, ft0);
+		c[6] = fo;
+		c[7] = _mm512_maskz_mov_pd(on, one);
+		rows8(out + 8 * (size_t)k, c);
+#undef CROSS
+	}
+	rich_loop_avx2(d, k, k1);
+	rich_caps(d, k0, k1);
 }
 #undef Z
 #endif
