@@ -867,9 +867,8 @@ pair_loop_rich(int k0, int k1, const int *restrict pi, const int *restrict pj,
 	       const double *restrict r, const double *restrict knl, const double *restrict Rbl,
 	       double *restrict fta, double *restrict ftb, double *restrict ftc,
 	       double *restrict mra, double *restrict mrb, double *restrict mrc,
-	       double *restrict bnd, double *restrict out,
-	       double *restrict fix, double dt, double kr, double mu, double mur, double sn,
-	       double ss)
+	       double *restrict bnd, double *restrict out, double *restrict fix, double dt,
+	       double kr, double mu, double mur, double sn, double ss)
 {
 	for (int k = k0; k < k1; k++) {
 		const int i = pi[k], j = pj[k];
@@ -981,11 +980,10 @@ static void rich_cap(const struct tw_dem *d, int k, double *restrict h, size_t m
 /* The history's columns as parameters of their own: restrict pointers derived inside the loop
  * leave GCC unsure they do not alias, and it does not vectorise. */
 #define HCOL(d, c) (d->nb_ft + (size_t)(c) * d->nb_n)
-#define RICH_ARGS(d)                                                                           \
-	d->nb_i, d->nb_j, d->x, d->v, d->w, d->r, d->nb_kn, d->nb_kn + d->nb_n, HCOL(d, 0),     \
-	    HCOL(d, 1), HCOL(d, 2), HCOL(d, 3), HCOL(d, 4), HCOL(d, 5), HCOL(d, 6), d->nb_out,   \
-	    d->nb_fix, d->dt, 1.0 / d->kn_ks, d->mu,                                             \
-	    d->roll_mu, d->bond_sn, d->bond_ss
+#define RICH_ARGS(d)                                                                               \
+	d->nb_i, d->nb_j, d->x, d->v, d->w, d->r, d->nb_kn, d->nb_kn + d->nb_n, HCOL(d, 0),        \
+	    HCOL(d, 1), HCOL(d, 2), HCOL(d, 3), HCOL(d, 4), HCOL(d, 5), HCOL(d, 6), d->nb_out,     \
+	    d->nb_fix, d->dt, 1.0 / d->kn_ks, d->mu, d->roll_mu, d->bond_sn, d->bond_ss
 
 /* The pairs the first pass marked, scaled to their caps. */
 static void rich_caps(struct tw_dem *d, int k0, int k1)
@@ -1437,13 +1435,17 @@ pairs_rich_avx512(struct tw_dem *d, int k0, int k1)
 		m2 = _mm512_loadu_pd(mrc + k);
 		mdot = _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(m0, nx), _mm512_mul_pd(m1, ny)),
 				     _mm512_mul_pd(m2, nz));
-		m0 = _mm512_sub_pd(m0, _mm512_add_pd(_mm512_mul_pd(mdot, nx), _mm512_mul_pd(krr, tx)));
-		m1 = _mm512_sub_pd(m1, _mm512_add_pd(_mm512_mul_pd(mdot, ny), _mm512_mul_pd(krr, ty)));
-		m2 = _mm512_sub_pd(m2, _mm512_add_pd(_mm512_mul_pd(mdot, nz), _mm512_mul_pd(krr, tz)));
+		m0 = _mm512_sub_pd(m0,
+				   _mm512_add_pd(_mm512_mul_pd(mdot, nx), _mm512_mul_pd(krr, tx)));
+		m1 = _mm512_sub_pd(m1,
+				   _mm512_add_pd(_mm512_mul_pd(mdot, ny), _mm512_mul_pd(krr, ty)));
+		m2 = _mm512_sub_pd(m2,
+				   _mm512_add_pd(_mm512_mul_pd(mdot, nz), _mm512_mul_pd(krr, tz)));
 		mm = _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(m0, m0), _mm512_mul_pd(m1, m1)),
 				   _mm512_mul_pd(m2, m2));
-		mlim = _mm512_mul_pd(_mm512_mul_pd(mur, Rb),
-				     _mm512_maskz_mov_pd(_mm512_cmp_pd_mask(fn, zero, _CMP_GT_OQ), fn));
+		mlim = _mm512_mul_pd(
+		    _mm512_mul_pd(mur, Rb),
+		    _mm512_maskz_mov_pd(_mm512_cmp_pd_mask(fn, zero, _CMP_GT_OQ), fn));
 		roll = _mm512_cmp_pd_mask(mm, _mm512_mul_pd(mlim, mlim), _CMP_GT_OQ);
 		_mm512_storeu_pd(mra + k, _mm512_maskz_mov_pd(on, m0));
 		_mm512_storeu_pd(mrb + k, _mm512_maskz_mov_pd(on, m1));
@@ -1516,9 +1518,11 @@ int tw_dem_bond_contacts(struct tw_dem *d)
 
 	if (!(d->bond_sn > 0) && !(d->bond_ss > 0))
 		return 0;
-	for (int i = 0; i < d->n; i++) /* at its tensile strength a bond is this long */
-		stretch = 2 * d->r[i] * d->bond_sn / d->E > stretch ? 2 * d->r[i] * d->bond_sn / d->E
-								     : stretch;
+	for (int i = 0; i < d->n; i++) { /* at its tensile strength a bond is this long */
+		const double s = 2 * d->r[i] * d->bond_sn / d->E;
+
+		stretch = s > stretch ? s : stretch;
+	}
 	if (!d->nb_j || d->moved || d->skin < 1.25 * stretch) {
 		if (d->skin < 1.25 * stretch)
 			d->skin = 1.25 * stretch;
@@ -1531,7 +1535,8 @@ int tw_dem_bond_contacts(struct tw_dem *d)
 		double q = 0, rs = d->r[i] + d->r[j];
 
 		for (int c = 0; c < 3; c++)
-			q += (d->x[3 * j + c] - d->x[3 * i + c]) * (d->x[3 * j + c] - d->x[3 * i + c]);
+			q += (d->x[3 * j + c] - d->x[3 * i + c]) *
+			     (d->x[3 * j + c] - d->x[3 * i + c]);
 		if (q <= rs * rs) {
 			bnd[k] = 1.0;
 			nb++;

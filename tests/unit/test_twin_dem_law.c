@@ -142,8 +142,7 @@ static void a_bond_breaks_in_tension_at_its_strength(void **state)
 			assert_near(d.f[3 * d.slot[1]], 0, 0); /* apart: no force */
 		}
 	}
-	print_message("tension: broke at step %d carrying %.6g N of %.6g\n", broke, most,
-		      strength);
+	print_message("tension: broke at step %d carrying %.6g N of %.6g\n", broke, most, strength);
 	assert_true(broke > 1000);
 	assert_true(most <= strength && most > strength - kn * v * d.dt);
 	/* pressed again, it is a frictional contact: no bond forms again, and slid it slips at
@@ -388,7 +387,7 @@ static void a_bonded_wall_with_rolling_resistance_shears_at_its_closed_form(void
 	tw_dem_free(&d);
 }
 
-/* ---- history across renumbering ---------------------------------------------------------------- */
+/* ---- history across renumbering -------------------------------------------------------------- */
 
 /* Two pressed spheres, the upper (id 0, loaded first) behind the lower in x, sliding past it
  * along x and turning about y, both held at their velocities: their places in the order swap
@@ -480,7 +479,8 @@ static void bonded_box(struct tw_dem *d, const int *perm, int threads, int steps
 	gsl_rng *rng = gsl_rng_alloc(gsl_rng_mt19937);
 	const int m = 13, layers = 14, n = m * m * layers;
 	const double a = 2e-3;
-	double *x = malloc(3 * (size_t)n * sizeof(double)), *v = malloc(3 * (size_t)n * sizeof(double));
+	double *x = malloc(3 * (size_t)n * sizeof(double)),
+	       *v = malloc(3 * (size_t)n * sizeof(double));
 	double *r = malloc((size_t)n * sizeof(double)), *w = malloc(3 * (size_t)n * sizeof(double));
 
 	assert_non_null(x);
@@ -567,7 +567,8 @@ static void count_moments(const struct tw_dem *d, int *capped, int *held)
 		double q = 0, M = 0, kn, ks, Rb = d->r[i] * d->r[j] / (d->r[i] + d->r[j]), cap;
 
 		for (int c = 0; c < 3; c++) {
-			q += (d->x[3 * j + c] - d->x[3 * i + c]) * (d->x[3 * j + c] - d->x[3 * i + c]);
+			q += (d->x[3 * j + c] - d->x[3 * i + c]) *
+			     (d->x[3 * j + c] - d->x[3 * i + c]);
 			M += d->nb_ft[(3 + c) * m + k] * d->nb_ft[(3 + c) * m + k];
 		}
 		tw_dem_contact_k(d, d->r[i], d->r[j], &kn, &ks);
@@ -701,16 +702,16 @@ static void rolling_friction_raises_phi_and_bonds_raise_c(void **state)
 int main(void)
 {
 	const struct CMUnitTest tests[] = {
-		cmocka_unit_test(a_rolled_pair_resists_with_kr_theta_up_to_its_cap),
-		cmocka_unit_test(a_twist_makes_no_rolling_moment),
-		cmocka_unit_test(a_bond_breaks_in_tension_at_its_strength),
-		cmocka_unit_test(a_bond_breaks_in_shear_at_its_strength),
-		cmocka_unit_test(a_bonded_lattice_takes_kn_over_n_per_column),
-		cmocka_unit_test(a_bonded_lattice_held_from_rotating_shears_at_ks_over_n),
-		cmocka_unit_test(a_bonded_wall_with_rolling_resistance_shears_at_its_closed_form),
-		cmocka_unit_test(a_rolling_moment_goes_on_across_a_renumbering),
-		cmocka_unit_test(a_bonded_rolling_bed_gives_the_same_bits_in_any_order_and_path),
-		cmocka_unit_test(rolling_friction_raises_phi_and_bonds_raise_c),
+	    cmocka_unit_test(a_rolled_pair_resists_with_kr_theta_up_to_its_cap),
+	    cmocka_unit_test(a_twist_makes_no_rolling_moment),
+	    cmocka_unit_test(a_bond_breaks_in_tension_at_its_strength),
+	    cmocka_unit_test(a_bond_breaks_in_shear_at_its_strength),
+	    cmocka_unit_test(a_bonded_lattice_takes_kn_over_n_per_column),
+	    cmocka_unit_test(a_bonded_lattice_held_from_rotating_shears_at_ks_over_n),
+	    cmocka_unit_test(a_bonded_wall_with_rolling_resistance_shears_at_its_closed_form),
+	    cmocka_unit_test(a_rolling_moment_goes_on_across_a_renumbering),
+	    cmocka_unit_test(a_bonded_rolling_bed_gives_the_same_bits_in_any_order_and_path),
+	    cmocka_unit_test(rolling_friction_raises_phi_and_bonds_raise_c),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
 }
