@@ -22,6 +22,7 @@ static void usage(FILE *f)
 		   "                  [--set dem.contact_modulus_MPa=V ...]\n"
 		   "       tcrig twin --calibrate [-c twin.conf] [--gravel G]\n"
 		   "       tcrig twin --triaxial [--json] [--size-cut MM] [--report FILE.html [--force]]\n"
+		   "                  [--export-sample DIR]\n"
 		   "       tcrig twin --fit-alpha [--mixture M]\n"
 		   "       tcrig twin --effects-list\n\n"
 		   "Runs the twin along the test program (the setpoint as the air) and prints α of\n"
@@ -38,6 +39,8 @@ static void usage(FILE *f)
 		   "                  the Mohr-Coulomb envelope of the peaks (docs/twin-triaxial.md)\n"
 		   "  --report FILE   with --triaxial: an HTML page with the curves plotted\n"
 		   "  --force         replace an existing --report file\n"
+		   "  --export-sample DIR  with --triaxial: each consolidated sample as a LIGGGHTS\n"
+		   "                  data file and its parameters (bench/liggghts-triaxial.sh)\n"
 		   "  --fit-alpha     fit alpha_T to the mixture's free rows and write them to its\n"
 		   "                  material file (material.twin.alpha_T)\n");
 }
@@ -61,6 +64,7 @@ static int parse_args(int argc, char **argv, struct twin_args *a)
 		{"effects-list", no_argument, NULL, 'L'},  {"quiet", no_argument, NULL, 'q'},
 		{"fit-alpha", no_argument, NULL, 'A'},	   {"set", required_argument, NULL, 'S'},
 		{"report", required_argument, NULL, 'R'},  {"force", no_argument, NULL, 'F'},
+		{"export-sample", required_argument, NULL, 'X'},
 		{"help", no_argument, NULL, 'h'},	   {NULL, 0, NULL, 0}};
 	int c;
 	char *end;
@@ -116,6 +120,9 @@ static int parse_args(int argc, char **argv, struct twin_args *a)
 		case 'R':
 			a->report = optarg;
 			break;
+		case 'X':
+			a->o.export_sample_dir = optarg;
+			break;
 		case 'F':
 			a->force = 1;
 			break;
@@ -160,6 +167,8 @@ static int parse_args(int argc, char **argv, struct twin_args *a)
 		return tc_err(-EINVAL, "tcrig twin: unexpected argument \"%s\"", argv[optind]);
 	if (a->report && !a->triaxial)
 		return tc_err(-EINVAL, "tcrig twin: --report FILE.html goes with --triaxial");
+	if (a->o.export_sample_dir && !a->triaxial)
+		return tc_err(-EINVAL, "tcrig twin: --export-sample DIR goes with --triaxial");
 	return 0;
 }
 

@@ -43,6 +43,8 @@ struct tc_twin_opts {
 	const char *cache_dir; /* NULL: $TCRIG_CACHE, else $XDG_CACHE_HOME/tcrig, ~/.cache/tcrig */
 	int threads;	     /* worker threads (0: the config's) */
 	int quiet;	     /* no progress messages on stderr */
+	/* --triaxial: each consolidated sample written here (NULL: none) */
+	const char *export_sample_dir;
 	int fixed_steps;     /* mechanics at the configured steps, never coarser (step_tolerance_ue
 			      * 0): predictions that move smoothly with an effect's parameters */
 	/* calibration parameters set programmatically ("dem.contact_modulus_MPa", value in the

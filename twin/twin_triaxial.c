@@ -37,7 +37,8 @@ static double wall_stress(const struct tw_dem *d, int k)
  * 103.4 kPa, made the walls oscillate at 27.6 kPa (the error is relative to σ3: the same step
  * is a larger gain at a lower σ3). The integral takes the lag away at the stable step. Returns
  * the largest relative error before the move. */
-#define SERVO_KI 1e-3
+#define SERVO_KI   1e-3
+#define SERVO_GAIN 2e-4 /* the shear's step, of the smallest radius */
 static double servo(struct tw_dem *d, double s3, double step, double *integ)
 {
 	double worst = 0;
@@ -160,6 +161,36 @@ static void ur_track(struct ur_cycle *u, double strain, double q)
 			u->Eur = c1;
 		u->phase = 5;
 	}
+}
+
+/* The platen's strain at step it of the shear (the cycle started when strain reaches UR_AT). */
+static double platen_next(struct ur_cycle *u, int it, double strain)
+{
+	if (u->phase == 0 && strain >= UR_AT) {
+		u->phase = 1;
+		u->k = 0;
+		u->e0 = u->emin = u->last = strain;
+		u->n = 0;
+	}
+	return u->phase >= 1 && u->phase <= 4 ? ur_step(u, strain) : platen_step(it, strain);
+}
+
+int tw_triaxial_platen_path(double end_strain, double *de, unsigned char *in_cycle, int max)
+{
+	struct ur_cycle *u = calloc(1, sizeof(*u));
+	double strain = 0;
+	int it;
+
+	if (!u)
+		return -ENOMEM;
+	for (it = 0; it < max && it < MAX_SHEAR_STEPS && !(strain > end_strain); it++) {
+		de[it] = platen_next(u, it, strain);
+		strain += de[it];
+		ur_track(u, strain, 0);
+		in_cycle[it] = u->phase >= 1 && u->phase <= 4;
+	}
+	free(u);
+	return it;
 }
 
 /* The running mean over W records: the sampled deviator carries the packing's small jumps. */
@@ -328,14 +359,8 @@ static void shear(struct tw_dem *d, double s3, double dmean, double rho, double 
 	for (int it = 0; it < MAX_SHEAR_STEPS; it++) {
 		double strain = (H0 - (d->hi[2] - d->lo[2])) / H0, s1, q, de, p, I;
 
-		if (u->phase == 0 && strain >= UR_AT) {
-			u->phase = 1;
-			u->k = 0;
-			u->e0 = u->emin = u->last = strain;
-			u->n = 0;
-		}
-		de = u->phase >= 1 && u->phase <= 4 ? ur_step(u, strain) : platen_step(it, strain);
-		servo(d, s3, 2e-4 * rmin, integ);
+		de = platen_next(u, it, strain);
+		servo(d, s3, SERVO_GAIN * rmin, integ);
 		d->hi[2] -= de * H0;
 		tw_dem_step(d);
 		strain = (H0 - (d->hi[2] - d->lo[2])) / H0;
@@ -411,14 +436,36 @@ static void read_figures(const struct shear_log *L, struct tc_triaxial_test *t)
 int tw_triaxial_test_sample(struct tw_dem *d, double density, double friction, double s3,
 			    double end_strain, struct tc_triaxial_test *t)
 {
+	return tw_triaxial_test_sample_hooked(d, density, friction, s3, end_strain, NULL, t);
+}
+
+int tw_triaxial_test_sample_hooked(struct tw_dem *d, double density, double friction, double s3,
+				   double end_strain, const struct tw_triaxial_hook *hook,
+				   struct tc_triaxial_test *t)
+{
 	struct shear_log *L = calloc(1, sizeof(*L));
 	double vs = 0, dmean = 0, rmin = INFINITY;
+	int rc = 0;
 
 	if (!L)
 		return -ENOMEM;
 	for (int i = 0; i < d->n; i++)
 		rmin = d->r[i] < rmin ? d->r[i] : rmin;
 	servo_isotropic(d, rmin, s3);
+	if (hook) {
+		struct tw_triaxial_params p = {.end_strain = end_strain, .servo_ki = SERVO_KI};
+
+		p.servo_step = SERVO_GAIN * rmin;
+		p.record_every = RECORD_EVERY;
+		p.smooth_w = SMOOTH_W;
+		p.elastic_upto = ELASTIC_UPTO;
+
+		rc = hook->consolidated(d, s3, &p, hook->arg);
+	}
+	if (hook && rc < 0) {
+		free(L);
+		return rc;
+	}
 	for (int i = 0; i < d->n; i++) {
 		vs += 4.0 / 3 * M_PI * d->r[i] * d->r[i] * d->r[i];
 		dmean += 2 * d->r[i] / d->n;
@@ -433,9 +480,25 @@ int tw_triaxial_test_sample(struct tw_dem *d, double density, double friction, d
 	return 0;
 }
 
-static int one_test(const struct tw_cfg *c, double side, double s3, struct tc_triaxial_test *t,
-		    FILE *log)
+/* The hook of --export-sample: the consolidated sample into dir (twin_triaxial_export.c). */
+struct export_arg {
+	const struct tw_cfg *c;
+	const char *dir;
+};
+
+static int export_consolidated(const struct tw_dem *d, double s3,
+			       const struct tw_triaxial_params *p, void *arg)
 {
+	const struct export_arg *e = arg;
+
+	return tw_triaxial_export(d, e->c, s3, p, e->dir);
+}
+
+static int one_test(const struct tw_cfg *c, double side, double s3, const char *export_dir,
+		    struct tc_triaxial_test *t, FILE *log)
+{
+	struct export_arg ea = {c, export_dir};
+	struct tw_triaxial_hook hook = {export_consolidated, &ea};
 	struct tw_dem d;
 	double *rf = NULL, w0 = tc_wall_now();
 	int n, rc;
@@ -464,7 +527,8 @@ static int one_test(const struct tw_cfg *c, double side, double s3, struct tc_tr
 	d.g = 0;
 	d.skin = 0.2 * rf[n - 1];
 	grow_radii(&d, rf, c->dem_density);
-	rc = tw_triaxial_test_sample(&d, c->dem_density, c->friction, s3, END_STRAIN, t);
+	rc = tw_triaxial_test_sample_hooked(&d, c->dem_density, c->friction, s3, END_STRAIN,
+					    export_dir ? &hook : NULL, t);
 	if (rc < 0)
 		goto out;
 	t->wall_s = tc_wall_now() - w0;
@@ -534,7 +598,7 @@ int tc_twin_triaxial(const struct tc_config *rig, const struct tc_twin_opts *o,
 	res->lab_cohesion_kPa = rig->gravel.cohesion_kPa;
 	for (int i = 0; i < 3; i++) {
 		/* a cube four of the largest particles wide */
-		rc = one_test(&c, 4 * c.dmax, s3[i], &res->t[i], log);
+		rc = one_test(&c, 4 * c.dmax, s3[i], o->export_sample_dir, &res->t[i], log);
 		if (rc < 0)
 			return rc;
 		res->particles = rc;
