@@ -10,7 +10,8 @@ not have: PFC's local damping (a contact dashpot stands in) and tcrig's servo (L
 at a quarter of the gain). The curves agree within 5 % of the peak along the pre-peak branch
 and in the elastic-stage slope; past it, on the plateau, LIGGGHTS runs lower (docs/twin-
 triaxial.md, "Cross-check against LIGGGHTS", says how much and why, on this sample and on the
-shipped one). Skipped, naming the package, where liggghts is not installed."""
+shipped one). The LIGGGHTS run is skipped, naming the package, where liggghts is not
+installed; the export is checked either way."""
 import json
 import os
 import shutil
@@ -43,10 +44,9 @@ def monosized_conf(path):
         f.write(text)
 
 
-@unittest.skipIf(LIGGGHTS is None,
-                 "liggghts is not on PATH: the cross-check needs Debian's liggghts package "
-                 "(apt-get install liggghts)")
-class LiggghtsCrossCheck(unittest.TestCase):
+class MonosizedSample(unittest.TestCase):
+    """tcrig's triaxial test on the monosized sample, each consolidated sample exported."""
+
     @classmethod
     def setUpClass(cls):
         cls.tmp = tempfile.mkdtemp(prefix="tcrig-liggghts-")
@@ -58,12 +58,14 @@ class LiggghtsCrossCheck(unittest.TestCase):
         cls.tcrig_json = os.path.join(cls.tmp, "tcrig.json")
         with open(cls.tcrig_json, "w") as f:
             f.write(p.stdout)
-        cls.r = liggghts_triaxial.crosscheck(os.path.join(cls.samples, "sample-68.9kPa.json"),
-                                             cls.tcrig_json, os.path.join(cls.tmp, "run"))
 
     @classmethod
     def tearDownClass(cls):
         shutil.rmtree(cls.tmp, ignore_errors=True)
+
+
+class ExportSample(MonosizedSample):
+    """What --export-sample writes, read back; needs no LIGGGHTS."""
 
     def test_export_writes_each_consolidated_sample_for_liggghts(self):
         """One data file and one parameter file per confining stress; the data file holds
@@ -97,6 +99,24 @@ class LiggghtsCrossCheck(unittest.TestCase):
             v = a.split()
             self.assertEqual((v[1], float(v[2])), ("1", 0.0132))
 
+    def test_export_needs_the_triaxial_test(self):
+        p = run(["twin", "--rig", os.path.join(CONFIG, "rig.conf"), "--export-sample",
+                 os.path.join(self.tmp, "x")], check=2)
+        self.assertIn("--export-sample DIR goes with --triaxial", p.stderr)
+
+
+@unittest.skipIf(LIGGGHTS is None,
+                 "liggghts is not on PATH: the cross-check needs Debian's liggghts package "
+                 "(apt-get install liggghts)")
+class LiggghtsCrossCheck(MonosizedSample):
+    """The 68.9 kPa sample sheared again in LIGGGHTS, the curves compared."""
+
+    @classmethod
+    def setUpClass(cls):
+        super().setUpClass()
+        cls.r = liggghts_triaxial.crosscheck(os.path.join(cls.samples, "sample-68.9kPa.json"),
+                                             cls.tcrig_json, os.path.join(cls.tmp, "run"))
+
     def test_liggghts_follows_tcrig_up_the_pre_peak_branch(self):
         """Same sample, same law: within 5 % of the peak at every matched strain up to 70 % of
         the peak, the elastic-stage slope within 5 %, the peak within 15 % (the plateau is
@@ -108,11 +128,6 @@ class LiggghtsCrossCheck(unittest.TestCase):
         self.assertLess(abs(r["peak_diff"]), 0.15, r)
         self.assertLess(r["liggghts_servo_max"], 0.10, r)
         self.assertGreater(r["end_strain"], 0.079)
-
-    def test_export_needs_the_triaxial_test(self):
-        p = run(["twin", "--rig", os.path.join(CONFIG, "rig.conf"), "--export-sample",
-                 os.path.join(self.tmp, "x")], check=2)
-        self.assertIn("--export-sample DIR goes with --triaxial", p.stderr)
 
 
 if __name__ == "__main__":
