@@ -8,11 +8,15 @@
  *    and the contact's force goes back to those grid points with the same weights (the
  *    equivalent nodal force system of FLAC3D–PFC's wall-zone coupling).
  *  - Interlayer: a coarse-grained parallel-bond layer. Every particle whose top lies within the
- *    tack coat's reach (interlayer.thickness_mm) of the face is bonded to it; the bond's
- *    stiffness is that of the column of bonded small spheres between the particle's cap and the
- *    face (contact and bond moduli in parallel, over the local thickness of the coat, which is at
- *    least one small sphere), its strength the parallel bond's over the bonded area. A broken
- *    bond leaves a frictional contact (interlayer.friction).
+ *    tack coat's reach (interlayer.thickness_mm) of the face is bonded to it by one bond at the
+ *    point above its centre (tw_demc_coarse_bond): the mean field of the coat's 0.5–1.0 mm
+ *    spheres that bridge the gap between the particle's cap and the face, each held by its
+ *    PFC parallel bonds to both (L = ρ on the face, ρ + R on the particle) and by its
+ *    neighbours against rotation, summed over the cap (twin_interlayer.c, tw_il_mean_field;
+ *    the patch test against the resolved layer: docs/twin-dem.md, the interlayer). Its normal
+ *    stiffness is the bonds' own (the contacts beside them open under any tension), no moment
+ *    stiffness, its area that of the layer's tensile strength. A broken bond leaves a
+ *    frictional contact (interlayer.friction).
  *  - Bound crust (interlayer.penetration_mm): the contacts within that depth of the layer's top
  *    carry a parallel bond of the crust's modulus beside their linear contact (crust_bond).
  *  - Gravel: linear contacts (kn = E* π r̄²/(r1 + r2), ks = kn/κ, friction), the mould's rigid
@@ -35,11 +39,11 @@
  *    once and restored by later resets.
  */
 #include "twin_dem_couple.h"
+#include "twin_interlayer.h"
 
 #include <stdlib.h>
 #include <string.h>
 
-#define IL_SPHERE 0.75e-3 /* mean diameter of the interlayer's spheres (0.5–1.0 mm) */
 #ifndef AND_M
 #define AND_M 6
 #endif
@@ -391,20 +395,30 @@ static void crust_bond(struct tw_demc *d, struct cont *c, const struct tw_pconta
 
 /* ---- building ------------------------------------------------------------------------------ */
 
-/* Stiffness of the coarse-grained tack-coat column under a particle of radius R whose top is
- * a gap g below the face: the coat fills what lies within its thickness t of the face, at
- * least one small sphere thick: ∫ E dA / h(r), h = max(g + r²/2R, d). */
-static double bond_kn(double E, double R, double g, double t, double cover)
+int tw_demc_coarse_bond(const struct tw_cfg *cf, double R, double g, struct tw_demc_bond *b)
 {
-	double dd = IL_SPHERE, k = 0;
+	struct tw_il_mat mat = {cf->il_modulus, cf->pb_modulus, cf->pb_kn_ks, cf->pb_sn, cf->pb_ss};
+	int rc;
 
-	if (g >= t)
+	memset(b, 0, sizeof(*b));
+	if (g >= cf->il_thickness)
 		return 0;
-	if (g < dd)
-		k += R * ((t < dd ? t : dd) - g) / dd;
-	if (t > dd)
-		k += R * log(t / (g > dd ? g : dd));
-	return 2 * M_PI * E * k * cover;
+	rc = tw_il_mean_field(&mat, R, g, cf->il_thickness, b);
+	if (rc <= 0)
+		return rc;
+	/* the composite's bond: one normal stiffness (the bond's own: the layer at rest
+	 * carries only the beam's weight, so its contacts open under any tension), no moment
+	 * stiffness (docs/twin-dem.md: the interlayer), and one area, which gives the tensile
+	 * strength; the shear strength follows at pb_shear over that area */
+	b->kn_t *= cf->il_coverage;
+	b->ks *= cf->il_coverage;
+	b->Fn_max *= cf->il_coverage;
+	b->kn_c = b->kn_t;
+	b->kr = 0;
+	b->area = cf->pb_sn > 0 ? b->Fn_max / cf->pb_sn : b->area;
+	b->Fn_max = cf->pb_sn * b->area;
+	b->Fs_max = cf->pb_ss * b->area;
+	return 1;
 }
 
 static void face_at(const struct tw_fd *fd, double x, double y, int node[4], double N[4])
@@ -475,7 +489,8 @@ int tw_demc_create(struct tw_demc **out, struct tw_specimen *sp)
 	struct tw_demc *d = calloc(1, sizeof(*d));
 	struct tw_fd_params p = {0};
 	struct tw_dem probe;
-	double shift, Eil = cf->il_modulus + cf->pb_modulus, *lid = NULL;
+	double shift, *lid = NULL;
+	struct tw_demc_bond cb;
 	double fscale = 1.0; /* forces at rest are the compaction's, whatever the modulus */
 	int rc, cap;
 
@@ -599,15 +614,14 @@ int tw_demc_create(struct tw_demc **out, struct tw_specimen *sp)
 		c->n[2] = 1;
 		c->ai = d->r[i];
 		face_at(&d->fd, d->x[3 * i], d->x[3 * i + 1], c->node, c->N);
-		if (g < cf->il_thickness) {
-			double R = d->r[i];
+		if (tw_demc_coarse_bond(cf, d->r[i], g, &cb)) {
 			c->type = C_BOND;
 			c->bonded = 1;
-			c->kn = bond_kn(Eil, R, g, cf->il_thickness, cf->il_coverage);
-			c->ks = c->kn / cf->pb_kn_ks;
+			c->kn = cb.kn_t;
+			c->ks = cb.ks;
 			c->kn0 = c->kn;
 			c->ks0 = c->ks;
-			c->area = cf->il_coverage * 2 * M_PI * R * (cf->il_thickness - g);
+			c->area = cb.area;
 			d->nb++;
 		} else {
 			c->type = C_FACE; /* near the face, not reached by the coat */
