@@ -6,6 +6,7 @@
  */
 #include "app.h"
 #include "../twin/twin.h"
+#include "app_interlayer.h"
 #include "app_triaxial.h"
 
 #include <getopt.h>
@@ -22,6 +23,7 @@ static void usage(FILE *f)
 		   "                  [--set dem.contact_modulus_MPa=V ...]\n"
 		   "       tcrig twin --calibrate [-c twin.conf] [--gravel G]\n"
 		   "       tcrig twin --triaxial [--json] [--size-cut MM] [--report FILE.html [--force]]\n"
+		   "       tcrig twin --interlayer-patch [--json]\n"
 		   "       tcrig twin --fit-alpha [--mixture M]\n"
 		   "       tcrig twin --effects-list\n\n"
 		   "Runs the twin along the test program (the setpoint as the air) and prints α of\n"
@@ -38,6 +40,9 @@ static void usage(FILE *f)
 		   "                  the Mohr-Coulomb envelope of the peaks (docs/twin-triaxial.md)\n"
 		   "  --report FILE   with --triaxial: an HTML page with the curves plotted\n"
 		   "  --force         replace an existing --report file\n"
+		   "  --interlayer-patch  the DEM composite's coarse-grained interlayer bond\n"
+		   "                  against the resolved layer of bonded spheres under the face\n"
+		   "                  (docs/twin-dem.md, the interlayer)\n"
 		   "  --fit-alpha     fit alpha_T to the mixture's free rows and write them to its\n"
 		   "                  material file (material.twin.alpha_T)\n");
 }
@@ -45,7 +50,7 @@ static void usage(FILE *f)
 struct twin_args {
 	const char *rig, *mixture, *vtk, *report;
 	double final_C;
-	int json, calibrate, triaxial, list, fit_alpha, force;
+	int json, calibrate, triaxial, list, fit_alpha, force, patch;
 	struct tc_twin_opts o;
 };
 
@@ -61,6 +66,7 @@ static int parse_args(int argc, char **argv, struct twin_args *a)
 		{"effects-list", no_argument, NULL, 'L'},  {"quiet", no_argument, NULL, 'q'},
 		{"fit-alpha", no_argument, NULL, 'A'},	   {"set", required_argument, NULL, 'S'},
 		{"report", required_argument, NULL, 'R'},  {"force", no_argument, NULL, 'F'},
+		{"interlayer-patch", no_argument, NULL, 'P'},
 		{"help", no_argument, NULL, 'h'},	   {NULL, 0, NULL, 0}};
 	int c;
 	char *end;
@@ -121,6 +127,9 @@ static int parse_args(int argc, char **argv, struct twin_args *a)
 			break;
 		case 'T':
 			a->triaxial = 1;
+			break;
+		case 'P':
+			a->patch = 1;
 			break;
 		case 'L':
 			a->list = 1;
@@ -497,6 +506,19 @@ static int cmd_fit_alpha(const struct tc_config *cfg, const char *mixture)
 	return 0;
 }
 
+static int cmd_interlayer_patch(const struct tc_config *cfg, struct twin_args *a)
+{
+	struct tc_il_table *t = malloc(sizeof(*t));
+	int rc = t ? tc_twin_interlayer_patch(cfg, &a->o, t) : -ENOMEM;
+
+	if (rc >= 0 && a->json)
+		rc = tc_interlayer_patch_print_json(t);
+	else if (rc >= 0)
+		tc_interlayer_patch_print_human(t);
+	free(t);
+	return rc;
+}
+
 static int cmd_triaxial(const struct tc_config *cfg, struct twin_args *a)
 {
 	struct tc_triaxial_result *r = malloc(sizeof(*r));
@@ -553,6 +575,8 @@ int tc_cmd_twin(int argc, char **argv)
 		rc = cmd_calibrate(&cfg, &a);
 	else if (rc >= 0 && a.triaxial)
 		rc = cmd_triaxial(&cfg, &a);
+	else if (rc >= 0 && a.patch)
+		rc = cmd_interlayer_patch(&cfg, &a);
 	else if (rc >= 0) {
 		rc = tc_twin_create(&tw, &cfg, &a.o);
 		if (rc >= 0) {

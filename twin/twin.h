@@ -230,4 +230,22 @@ int tc_twin_triaxial(const struct tc_config *rig, const struct tc_twin_opts *o,
 int tc_mohr_coulomb_fit(const double *s3, const double *q, int n, double *phi_deg, double *c_Pa,
 			double *rms_Pa);
 
+/* The interlayer's patch test (tcrig twin --interlayer-patch, twin_interlayer.c): for a
+ * particle of the cut size and one twice as large, the resolved layer of bonded spheres and
+ * the DEM composite's coarse-grained bond at TC_IL_GAPS gaps over the coat's reach, and their
+ * mean. Figures (TC_IL_*): [0] resolved, [1] coarse-grained; N/m, N, N·m/rad. */
+#define TC_IL_GAPS 8
+enum { TC_IL_KT, TC_IL_KC, TC_IL_KS, TC_IL_FT, TC_IL_FS, TC_IL_KR_TOP, TC_IL_KR_C, TC_IL_NFIG };
+struct tc_il_row {
+	double R_mm, gap_mm, cover;
+	int spheres, bonds;
+	double v[TC_IL_NFIG][2];
+};
+struct tc_il_table {
+	double thickness_mm, wall_s;
+	struct tc_il_row row[2][TC_IL_GAPS], mean[2];
+};
+int tc_twin_interlayer_patch(const struct tc_config *rig, const struct tc_twin_opts *o,
+			     struct tc_il_table *t);
+
 #endif

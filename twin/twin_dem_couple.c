@@ -64,6 +64,7 @@ struct cont {
 	double fn0, gap0;     /* at rest: normal force, gap (negative overlap) */
 	double ft0[3];	      /* at rest */
 	double area;	      /* bond area */
+	double area_s;	      /* C_BOND: the area of its shear strength (0: area) */
 	double kbn, kbs;      /* a crust pair's parallel bond, in kn and ks while it holds */
 	double kn0, ks0, smax; /* C_BOND: intact stiffnesses, largest slip (interlayer hooks) */
 	int node[4];
@@ -408,16 +409,16 @@ int tw_demc_coarse_bond(const struct tw_cfg *cf, double R, double g, struct tw_d
 		return rc;
 	/* the composite's bond: one normal stiffness (the bond's own: the layer at rest
 	 * carries only the beam's weight, so its contacts open under any tension), no moment
-	 * stiffness (docs/twin-dem.md: the interlayer), and one area, which gives the tensile
-	 * strength; the shear strength follows at pb_shear over that area */
+	 * stiffness (docs/twin-dem.md: the interlayer), and the areas over which pb_tensile and
+	 * pb_shear give the layer's strengths */
 	b->kn_t *= cf->il_coverage;
 	b->ks *= cf->il_coverage;
 	b->Fn_max *= cf->il_coverage;
+	b->Fs_max *= cf->il_coverage;
 	b->kn_c = b->kn_t;
 	b->kr = 0;
+	b->area_s = cf->pb_ss > 0 ? b->Fs_max / cf->pb_ss : b->area;
 	b->area = cf->pb_sn > 0 ? b->Fn_max / cf->pb_sn : b->area;
-	b->Fn_max = cf->pb_sn * b->area;
-	b->Fs_max = cf->pb_ss * b->area;
 	return 1;
 }
 
@@ -622,6 +623,7 @@ int tw_demc_create(struct tw_demc **out, struct tw_specimen *sp)
 			c->kn0 = c->kn;
 			c->ks0 = c->ks;
 			c->area = cb.area;
+			c->area_s = cb.area_s;
 			d->nb++;
 		} else {
 			c->type = C_FACE; /* near the face, not reached by the coat */
@@ -964,7 +966,7 @@ int tw_demc_solve(struct tw_demc *d, double t, double dt)
 		if (c->bonded) {
 			double ft = sqrt(c->ft[0] * c->ft[0] + c->ft[1] * c->ft[1] +
 					 c->ft[2] * c->ft[2]);
-			double sn = -c->fn / c->area, ss = ft / c->area;
+			double sn = -c->fn / c->area, ss = ft / (c->area_s > 0 ? c->area_s : c->area);
 			struct tc_bond_ctx b = {0};
 
 			b.shear_disp_m = sqrt(c->s[0] * c->s[0] + c->s[1] * c->s[1] +

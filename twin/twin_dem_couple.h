@@ -33,11 +33,11 @@ double tw_demc_normal_force(double fn0, double gap0, double kn, double dn, doubl
  * reproduce the point's position. */
 /* The coarse-grained interlayer bond of a particle of radius R whose top is a gap g below the
  * face (SI): normal stiffness in tension and in compression, shear stiffness (N/m), moment
- * stiffness about the particle's top point (N·m/rad), the bonded area (m²) and the tensile and
- * shear strengths (N). 0 (b zeroed) where the coat does not reach the particle. The patch test
+ * stiffness about the particle's top point (N·m/rad), the areas (m²) over which the parallel
+ * bond's tensile and shear strengths give the bond's (N). 0 (b zeroed) where the coat does not reach the particle. The patch test
  * (twin_interlayer.c) compares it with the resolved layer of spheres. */
 struct tw_demc_bond {
-	double kn_t, kn_c, ks, kr, area, Fn_max, Fs_max;
+	double kn_t, kn_c, ks, kr, area, area_s, Fn_max, Fs_max;
 };
 int tw_demc_coarse_bond(const struct tw_cfg *cf, double R, double g, struct tw_demc_bond *b);
 void tw_demc_wall_balance(const struct tw_demc *d, double wall[6], double nodes[6]);

@@ -36,10 +36,19 @@
  *    greedily from the particle's axis outwards on a fine plan grid, each where it overlaps
  *    none placed, which packs them as densely as non-overlapping spheres go (the study's
  *    porosity 0.01 is that of PFC's overlapping `ball distribute`, which no packing of rigid
- *    spheres reaches). Neighbours within 10 % of the smaller radius of each other are bonded
- *    (a bond gap tolerance, as PFC's bond installation has).
+ *    spheres reaches). Beyond the particle's reach the coat goes on for two of its largest
+ *    spheres, on the face and bonded to it and to their neighbours (a free edge would hold the
+ *    edge's spheres less against rotation than the layer does). Neighbours within 10 % of the
+ *    smaller radius of each other are bonded (a bond gap tolerance, as PFC's bond
+ *    installation has).
+ *  - The mean field (tw_il_mean_field, the DEM composite's coarse-grained bond): over the
+ *    annulus of the cap where a bridging sphere fits, one sphere at a time, held by its bonds
+ *    to the face and the particle and, against rotation, by springs standing for its lateral
+ *    neighbours' bonds; summed at the layer's plan cover (IL_COVER) and, for the strengths, as
+ *    a bundle of brittle members. tw_il_patch_gaps compares the two.
  *  - Loads: tension and compression (the face's normal motion), shear (tangential), rocking
- *    (the particle's rotation about its top point, and about its centre).
+ *    (the particle's rotation about its top point, and about its centre). Compression gives
+ *    the stiffness only: the broken bonds' contacts carry on, and there is no peak.
  */
 #include "twin_interlayer.h"
 
@@ -48,15 +57,18 @@
 #include <stdlib.h>
 #include <string.h>
 
-#define IL_BOND_GAP 0.1 /* bond installation: gaps up to this fraction of the smaller radius */
-#define IL_GRID 0.01	/* the placement's plan grid, as a fraction of the largest diameter */
-#define IL_DMIN 0.5e-3	/* the coat's spheres: 0.5 to 1.0 mm across */
-#define IL_DMAX 1.0e-3
-#define IL_SKIRT 2.0 /* the coat beyond the particle's reach: this many of its largest spheres */
-/* The greedy monolayer's fabric, measured on the patch (R 4.75 mm, gap 0.5 mm): the fraction of
- * the annulus's plan area its spheres cover and their lateral bonds a sphere. */
+#define IL_BOND_GAP 0.1	   /* bond installation: gaps up to this fraction of the smaller radius */
+#define IL_GRID	    0.01   /* the placement's plan grid, as a fraction of the largest diameter */
+#define IL_DMIN	    0.5e-3 /* the coat's spheres: 0.5 to 1.0 mm across */
+#define IL_DMAX	    1.0e-3
+#define IL_SKIRT    2.0 /* the coat beyond the particle's reach: this many of its largest spheres */
+/* The monolayer's fabric in the mean field: the fraction of the plan area of a particle's reach
+ * its spheres cover, and a sphere's lateral bonds. Measured on the greedy patch (R 4.75 mm, gap
+ * 0.5 mm: 0.80, 3.7 bonds); the cover raised to 0.86, which puts the mean over the gaps of the
+ * normal and shear stiffness of both patch particles (9.5 and 19 mm) between −7 % and +4 % of
+ * the resolved layer's (docs/twin-dem.md, the interlayer). */
 #ifndef IL_COVER
-#define IL_COVER 0.80
+#define IL_COVER 0.86
 #endif
 #ifndef IL_Z
 #define IL_Z 3.7
@@ -70,6 +82,10 @@ void tw_il_init(struct tw_il_net *net, const struct tw_il_mat *mat)
 
 void tw_il_free(struct tw_il_net *net)
 {
+	if (net->sp) {
+		tw_sp_free(net->sp);
+		free(net->sp);
+	}
 	free(net->x);
 	free(net->r);
 	free(net->b);
@@ -185,7 +201,7 @@ static void bond_B(const struct tw_il_net *net, const struct tw_il_bond *b, doub
 }
 
 struct bond_k {
-	double kn, ks, kb, kt;	 /* the tensors' normal and shear parts: force and moment */
+	double kn, ks, kb, kt;	   /* the tensors' normal and shear parts: force and moment */
 	double knb, ksb, kbb, ktb; /* the parallel bond's alone, for its stresses */
 	double A, I, J;
 };
@@ -225,15 +241,18 @@ static void bond_K(const struct tw_il_net *net, const struct tw_il_bond *b, doub
 			Ct[p][q] = k.kn * nn + k.ks * (d - nn);
 			Cr[p][q] = k.kt * nn + k.kb * (d - nn);
 		}
-	for (int p = 0; p < 12; p++)
+	double CBt[3][12], CBr[3][12];
+
+	for (int a = 0; a < 3; a++)
 		for (int q = 0; q < 12; q++) {
-			double v = 0;
-			for (int a = 0; a < 3; a++)
-				for (int c = 0; c < 3; c++)
-					v += Bt[a][p] * Ct[a][c] * Bt[c][q] +
-					     Br[a][p] * Cr[a][c] * Br[c][q];
-			K[p][q] = v;
+			CBt[a][q] = Ct[a][0] * Bt[0][q] + Ct[a][1] * Bt[1][q] + Ct[a][2] * Bt[2][q];
+			CBr[a][q] = Cr[a][0] * Br[0][q] + Cr[a][1] * Br[1][q] + Cr[a][2] * Br[2][q];
 		}
+	for (int p = 0; p < 12; p++)
+		for (int q = 0; q < 12; q++)
+			K[p][q] = Bt[0][p] * CBt[0][q] + Bt[1][p] * CBt[1][q] +
+				  Bt[2][p] * CBt[2][q] + Br[0][p] * CBr[0][q] +
+				  Br[1][p] * CBr[1][q] + Br[2][p] * CBr[2][q];
 }
 
 /* The whole motion vector: the spheres' dofs from u, the bodies' from the motion. */
@@ -293,7 +312,8 @@ static void bond_stress(const struct tw_il_net *net, const struct tw_il_bond *b,
 	*tau = k.ksb * norm3(ds) / k.A + k.ktb * fabs(rn) * b->rb / k.J;
 }
 
-/* ---- the network's solve ----------------------------------------------------------------------- */
+/* ---- the network's solve -----------------------------------------------------------------------
+ */
 
 /* Gaussian elimination with partial pivoting of a small dense system (n ≤ 12), in place. */
 static int dense_solve(int n, double A[12][12], double *b)
@@ -365,11 +385,55 @@ static int assemble_solve_dense(struct tw_il_net *net, const struct tw_il_motion
 	return 0;
 }
 
+/* Factors the network's matrix from its triplets: analysed once for the network's pattern
+ * (every bond's entries, a broken one's as zeros), refactored with new values as bonds break. */
+static int factor(struct tw_il_net *net, const struct tw_trip *tr)
+{
+	struct tw_sparse *s = net->sp;
+	int nf = 6 * net->n, rc;
+
+	if (s && (net->sp_n != net->n || net->sp_nb != net->nb)) {
+		tw_sp_free(s);
+		free(s);
+		s = net->sp = NULL;
+	}
+	if (!s) {
+		s = net->sp = calloc(1, sizeof(*s));
+		if (!s)
+			return -ENOMEM;
+		rc = tw_sp_init(s);
+		if (rc >= 0)
+			rc = tw_sp_build(s, nf, tr->r, tr->c, tr->v, tr->n);
+		if (rc < 0) {
+			tw_sp_free(s);
+			free(s);
+			net->sp = NULL;
+			return rc;
+		}
+		net->sp_n = net->n;
+		net->sp_nb = net->nb;
+	} else {
+		cholmod_triplet *T = cholmod_allocate_triplet((size_t)nf, (size_t)nf, tr->n, 1,
+							      CHOLMOD_REAL, &s->cm);
+		if (!T)
+			return -ENOMEM;
+		memcpy(T->i, tr->r, tr->n * sizeof(int));
+		memcpy(T->j, tr->c, tr->n * sizeof(int));
+		memcpy(T->x, tr->v, tr->n * sizeof(double));
+		T->nnz = tr->n;
+		cholmod_free_sparse(&s->A, &s->cm);
+		s->A = cholmod_triplet_to_sparse(T, tr->n, &s->cm);
+		cholmod_free_triplet(&T, &s->cm);
+		if (!s->A)
+			return -ENOMEM;
+	}
+	return tw_sp_factor(s);
+}
+
 static int assemble_solve(struct tw_il_net *net, const struct tw_il_motion *m, double *u)
 {
 	int nf = 6 * net->n, rc = 0;
 	struct tw_trip tr = {0};
-	struct tw_sparse s;
 	double *rhs, kmean = 0;
 
 	if (net->n <= 2)
@@ -403,19 +467,13 @@ static int assemble_solve(struct tw_il_net *net, const struct tw_il_motion *m, d
 	kmean = 1e-12 * kmean / (3.0 * (net->nb ? net->nb : 1));
 	for (int i = 0; i < net->n && rc >= 0; i++)
 		for (int k = 0; k < 6 && rc >= 0; k++)
-			rc = tw_trip_add(&tr, 6 * i + k, 6 * i + k,
-					 k < 3 ? kmean
-					       : kmean * net->r[i] * net->r[i] + net->kground[k - 3]);
+			rc = tw_trip_add(
+			    &tr, 6 * i + k, 6 * i + k,
+			    k < 3 ? kmean : kmean * net->r[i] * net->r[i] + net->kground[k - 3]);
 	if (rc >= 0)
-		rc = tw_sp_init(&s);
-	if (rc >= 0) {
-		rc = tw_sp_build(&s, nf, tr.r, tr.c, tr.v, tr.n);
-		if (rc >= 0)
-			rc = tw_sp_factor(&s);
-		if (rc >= 0)
-			rc = tw_sp_solve(&s, rhs, u);
-		tw_sp_free(&s);
-	}
+		rc = factor(net, &tr);
+	if (rc >= 0)
+		rc = tw_sp_solve(net->sp, rhs, u);
 	tw_trip_free(&tr);
 	free(rhs);
 	return rc == -ENOMEM ? tc_err(rc, "twin: out of memory for the interlayer's network") : rc;
@@ -525,9 +583,8 @@ int tw_il_load(struct tw_il_net *net, const struct tw_il_motion *m, const double
 			c->broken = ev;
 		}
 		net->b[which].intact = 0;
-		/* past the peak, by half: the post-peak is not what is asked for */
-		if (fabs(f) < 1e-6 * fabs(c->k) || lam * f < 0.5 * c->peak)
-			break;
+		if (fabs(f) < 0.1 * fabs(c->k))
+			break; /* a tenth of the layer left: its peak is past */
 	}
 	free(u);
 	return rc;
@@ -579,9 +636,10 @@ static int build_patch(struct tw_il_net *net, double R, double g, double t, int 
 	struct cand *cd;
 
 	if (!coat_annulus(R, g, t, &plo, &phi))
-		return tc_err(-EINVAL, "twin: the interlayer patch: no sphere of 0.5-1.0 mm fits "
-				       "between a particle %.2f mm below the face and a coat %.2f "
-				       "mm thick",
+		return tc_err(-EINVAL,
+			      "twin: the interlayer patch: no sphere of 0.5-1.0 mm fits "
+			      "between a particle %.2f mm below the face and a coat %.2f "
+			      "mm thick",
 			      g * 1e3, t * 1e3);
 	pout = phi + IL_SKIRT * dmax;
 	m = (int)ceil(pout / h);
@@ -600,7 +658,8 @@ static int build_patch(struct tw_il_net *net, double R, double g, double t, int 
 		double x[3] = {cd[k].x, cd[k].y, -rho};
 		int free_here = 1;
 
-		for (int i = 0; i < net->n && free_here; i++) {
+		/* the last placed are the nearest: most candidates fall to them */
+		for (int i = net->n - 1; i >= 0 && free_here; i--) {
 			double dx = x[0] - net->x[3 * i], dy = x[1] - net->x[3 * i + 1],
 			       dz = x[2] - net->x[3 * i + 2], s = rho + net->r[i];
 			free_here = dx * dx + dy * dy + dz * dz >= s * s * (1 - 1e-12);
@@ -609,6 +668,12 @@ static int build_patch(struct tw_il_net *net, double R, double g, double t, int 
 			rc = tw_il_add_sphere(net, x, rho);
 	}
 	free(cd);
+	for (int i = 0; i < net->n; i++) {
+		double px = hypot(net->x[3 * i], net->x[3 * i + 1]);
+		if (px <= phi)
+			net->cover += M_PI * net->r[i] * net->r[i];
+	}
+	net->cover /= M_PI * (phi * phi - plo * plo);
 	/* bonds: the face, the particle, the neighbours */
 	for (int i = 0; i < net->n && rc >= 0; i++) {
 		const double *x = &net->x[3 * i];
@@ -871,15 +936,17 @@ int tw_il_patch_run(const struct tw_cfg *cf, double R, double g, struct tw_il_pa
 	p->R = R;
 	p->gap = g;
 	if (cf->il_thickness > IL_DMAX * (1 + 1e-9))
-		return tc_err(-EINVAL,
-			      "twin: the interlayer patch resolves a coat one sphere thick: "
-			      "interlayer.thickness_mm %.2f is more than the largest sphere, 1.0 mm",
-			      cf->il_thickness * 1e3);
+		return tc_err(
+		    -EINVAL,
+		    "twin: the interlayer patch resolves a coat one sphere thick: "
+		    "interlayer.thickness_mm %.2f is more than the largest sphere, 1.0 mm",
+		    cf->il_thickness * 1e3);
 	tw_il_init(&net, &mat);
 	rc = build_patch(&net, R, g, cf->il_thickness, 0);
 	if (rc >= 0) {
 		p->spheres = net.n;
 		p->bonds = net.nb;
+		p->cover = net.cover;
 		rc = resolved_patch(&net, R, &full);
 	}
 	tw_il_free(&net);
@@ -891,8 +958,9 @@ int tw_il_patch_run(const struct tw_cfg *cf, double R, double g, struct tw_il_pa
 	if (rc < 0)
 		return rc;
 	if (rc == 0)
-		return tc_err(-EINVAL, "twin: the coarse-grained interlayer bonds no particle %.2f "
-				       "mm below the face",
+		return tc_err(-EINVAL,
+			      "twin: the coarse-grained interlayer bonds no particle %.2f "
+			      "mm below the face",
 			      g * 1e3);
 	p->kt[1] = cb.kn_t;
 	p->kc[1] = cb.kn_c;
@@ -918,7 +986,47 @@ int tw_il_patch_gaps(const struct tw_cfg *cf, double R, int n, struct tw_il_patc
 		patch_axpy(sum, 1.0 / n, &rows[k], 0);
 		patch_axpy(sum, 1.0 / n, &rows[k], 1);
 		sum->spheres += rows[k].spheres;
+		sum->cover += rows[k].cover / n;
 		sum->bonds += rows[k].bonds;
 	}
+	return 0;
+}
+
+static void row_from(struct tc_il_row *r, const struct tw_il_patch *p)
+{
+	const double *f[TC_IL_NFIG] = {p->kt, p->kc, p->ks, p->Ft, p->Fs, p->krot_top, p->krot_c};
+
+	r->R_mm = p->R * 1e3;
+	r->gap_mm = p->gap * 1e3;
+	r->cover = p->cover;
+	r->spheres = p->spheres;
+	r->bonds = p->bonds;
+	for (int k = 0; k < TC_IL_NFIG; k++)
+		r->v[k][0] = f[k][0], r->v[k][1] = f[k][1];
+}
+
+int tc_twin_interlayer_patch(const struct tc_config *rig, const struct tc_twin_opts *o,
+			     struct tc_il_table *t)
+{
+	struct tw_cfg c;
+	struct tw_il_patch rows[TC_IL_GAPS], mean;
+	double w0 = tc_wall_now();
+	int rc = tw_cfg_load(&c, rig, o);
+
+	memset(t, 0, sizeof(*t));
+	if (rc < 0)
+		return rc;
+	t->thickness_mm = c.il_thickness * 1e3;
+	for (int i = 0; i < 2; i++) {
+		double R = c.size_cut / 2 * (i + 1); /* the cut size, and twice it */
+
+		rc = tw_il_patch_gaps(&c, R, TC_IL_GAPS, rows, &mean);
+		if (rc < 0)
+			return rc;
+		for (int k = 0; k < TC_IL_GAPS; k++)
+			row_from(&t->row[i][k], &rows[k]);
+		row_from(&t->mean[i], &mean);
+	}
+	t->wall_s = tc_wall_now() - w0;
 	return 0;
 }

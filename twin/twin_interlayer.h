@@ -18,22 +18,25 @@ struct tw_il_mat {
 };
 
 struct tw_il_bond {
-	int i, j;      /* sphere i; j a sphere or TW_IL_TOP / TW_IL_BOTTOM */
-	double n[3];   /* unit normal from i to j */
-	double xc[3];  /* the contact point */
-	double rb, L;  /* bond radius (the smaller), length L of kn = E A / L (m) */
-	int intact;    /* the parallel bond holds */
-	int lin;       /* the linear contact part is closed (in compression) */
+	int i, j;     /* sphere i; j a sphere or TW_IL_TOP / TW_IL_BOTTOM */
+	double n[3];  /* unit normal from i to j */
+	double xc[3]; /* the contact point */
+	double rb, L; /* bond radius (the smaller), length L of kn = E A / L (m) */
+	int intact;   /* the parallel bond holds */
+	int lin;      /* the linear contact part is closed (in compression) */
 };
 
 struct tw_il_net {
 	int n, nb, ncap, bcap;
 	double *x, *r; /* sphere centres and radii (m) */
 	struct tw_il_bond *b;
-	double ref[2][3]; /* the reference points of the top and bottom bodies' motions */
+	double ref[2][3];  /* the reference points of the top and bottom bodies' motions */
+	double cover;	   /* the patch: the plan area its bridging spheres cover, a fraction */
 	double kground[3]; /* rotational springs of every sphere to the ground (N·m/rad): the
 			    * mean field of a sphere's lateral neighbours (tw_il_mean_field) */
 	struct tw_il_mat mat;
+	struct tw_sparse *sp; /* the factor, kept while the spheres and bonds are these */
+	int sp_n, sp_nb;
 };
 
 /* A rigid motion of each body: translation (m) and rotation (rad) about its reference point. */
@@ -77,8 +80,9 @@ int tw_il_mean_field(const struct tw_il_mat *mat, double R, double g, double t,
 /* ---- the patch test: one gravel particle under the beam's face ---------------------------- */
 
 struct tw_il_patch {
-	double R, gap;	 /* particle radius, gap from its top to the face (m) */
+	double R, gap;	    /* particle radius, gap from its top to the face (m) */
 	int spheres, bonds; /* the resolved layer */
+	double cover;	    /* the plan area of the particle's reach its spheres cover */
 	/* resolved, then coarse-grained: normal stiffness in tension and in compression, shear
 	 * stiffness (N/m), tensile and shear strength (N), rocking stiffness about the particle's
 	 * top and about its centre (N·m/rad) */
