@@ -109,8 +109,8 @@ static void sphere_shear(void **state)
  * mean field reaches: all four within 6 % at the cut size; at 19 mm the stiffnesses within 7 %,
  * the tensile strength within 5 %, but the shear strength +33 %: the resolved layer of a large
  * particle breaks in shear at 0.75 of its tensile peak, at the edge of the particle's reach,
- * which the mean field does not see (docs/twin-dem.md, the interlayer). The bond before the
- * mean field was 8 to 17 times as stiff and 40 % stronger in tension. */
+ * which the mean field does not see (docs/twin-dem.md, the interlayer). The column bond the
+ * mean field replaced was 13 times as stiff here at the cut size and 64 % stronger. */
 static const double tol[2][4] = {{0.05, 0.05, 0.06, 0.05}, {0.07, 0.07, 0.05, 0.35}};
 
 static void patch_one(const struct tw_cfg *cf, double R, const double *t)
