@@ -607,15 +607,22 @@ int tw_demc_create(struct tw_demc **out, struct tw_specimen *sp)
 	for (int i = 0; i < d->np; i++) {
 		double top = d->x[3 * i + 2] + d->r[i], g = sp->Hg - top;
 		struct cont *c;
+		int bonded;
 
 		if (g > cf->il_thickness + 0.5e-3)
 			continue;
+		bonded = tw_demc_coarse_bond(cf, d->r[i], g, &cb);
+		if (bonded < 0) {
+			free(lid);
+			tw_demc_destroy(d);
+			return bonded;
+		}
 		c = &d->c[d->nc++];
 		c->i = i;
 		c->n[2] = 1;
 		c->ai = d->r[i];
 		face_at(&d->fd, d->x[3 * i], d->x[3 * i + 1], c->node, c->N);
-		if (tw_demc_coarse_bond(cf, d->r[i], g, &cb)) {
+		if (bonded) {
 			c->type = C_BOND;
 			c->bonded = 1;
 			c->kn = cb.kn_t;
