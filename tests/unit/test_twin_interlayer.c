@@ -108,8 +108,9 @@ static void sphere_shear(void **state)
  * averaged over 8 gaps, against the resolved layer, for the cut size and twice it. What the
  * mean field reaches: all four within 6 % at the cut size; at 19 mm the stiffnesses within 7 %,
  * the tensile strength within 5 %, but the shear strength +33 %: the resolved layer of a large
- * particle breaks in shear at 0.75 of its tensile peak, at the edge of the particle's reach,
- * which the mean field does not see (docs/twin-dem.md, the interlayer). The column bond the
+ * particle breaks in shear at 0.75 of its tensile peak, first at the free inner edge of the
+ * coat round the particle's top, which the mean field does not see (docs/twin-dem.md, the
+ * interlayer). The column bond the
  * mean field replaced was 13 times as stiff here at the cut size and 64 % stronger. */
 static const double tol[2][4] = {{0.05, 0.05, 0.06, 0.05}, {0.07, 0.07, 0.05, 0.35}};
 
