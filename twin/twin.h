@@ -43,6 +43,8 @@ struct tc_twin_opts {
 	const char *cache_dir; /* NULL: $TCRIG_CACHE, else $XDG_CACHE_HOME/tcrig, ~/.cache/tcrig */
 	int threads;	     /* worker threads (0: the config's) */
 	int quiet;	     /* no progress messages on stderr */
+	/* --triaxial: each consolidated sample written here (NULL: none) */
+	const char *export_sample_dir;
 	int fixed_steps;     /* mechanics at the configured steps, never coarser (step_tolerance_ue
 			      * 0): predictions that move smoothly with an effect's parameters */
 	/* calibration parameters set programmatically ("dem.contact_modulus_MPa", value in the
@@ -230,5 +232,23 @@ int tc_twin_triaxial(const struct tc_config *rig, const struct tc_twin_opts *o,
  * fewer than two peaks or a single σ3, -EDOM for N ≤ 0 (no envelope). */
 int tc_mohr_coulomb_fit(const double *s3, const double *q, int n, double *phi_deg, double *c_Pa,
 			double *rms_Pa);
+
+/* The interlayer's patch test (tcrig twin --interlayer-patch, twin_interlayer.c): for a
+ * particle of the cut size and one twice as large, the resolved layer of bonded spheres and
+ * the DEM composite's coarse-grained bond at TC_IL_GAPS gaps over the coat's reach, and their
+ * mean. Figures (TC_IL_*): [0] resolved, [1] coarse-grained; N/m, N, N·m/rad. */
+#define TC_IL_GAPS 8
+enum { TC_IL_KT, TC_IL_KC, TC_IL_KS, TC_IL_FT, TC_IL_FS, TC_IL_KR_TOP, TC_IL_KR_C, TC_IL_NFIG };
+struct tc_il_row {
+	double R_mm, gap_mm, cover;
+	int spheres, bonds;
+	double v[TC_IL_NFIG][2];
+};
+struct tc_il_table {
+	double thickness_mm, wall_s;
+	struct tc_il_row row[2][TC_IL_GAPS], mean[2];
+};
+int tc_twin_interlayer_patch(const struct tc_config *rig, const struct tc_twin_opts *o,
+			     struct tc_il_table *t);
 
 #endif
