@@ -244,7 +244,7 @@ static void print_human(const struct tc_config *cfg, const struct tc_twin_info *
 	       cfg->program.final_C, info->gravel_name);
 	if (info->gravel == TC_GRAVEL_DEM)
 		printf(" (%d particles, size cut %.3g mm, porosity %.3f)", info->particles,
-		       info->size_cut_mm, info->porosity);
+		       info->size_cut_mm, info->porosity_layer);
 	printf(", zones %.3g mm", info->zone_mm);
 	if (info->composite_xy_mm != info->zone_mm)
 		printf(" (the composite %.3g × %.3g × %.3g mm)", info->composite_xy_mm,
@@ -274,6 +274,14 @@ static void print_human(const struct tc_config *cfg, const struct tc_twin_info *
 	if (info->gravel == TC_GRAVEL_DEM) {
 		printf("  DEM: %d interlayer bonds (largest stress carried %.3g MPa), packing %s\n",
 		       info->bonds, info->max_bond_MPa, info->packing);
+		printf("  DEM packing: porosity %.3f in the interior (%.3f in the whole mould) with "
+		       "the fines below %.3g mm (%.0f %% of the mass) filling the skeleton's voids; "
+		       "the spheres' skeleton %.3f (%.3f); the interior leaves out %.1f mm along "
+		       "every wall; coordination %.2f, %.2f without its %d rattlers\n",
+		       info->porosity_layer, info->porosity_layer_whole, info->fines_mm,
+		       100 * info->fines_fraction, info->porosity_interior, info->porosity,
+		       info->wall_band_mm, info->coordination, info->coordination_mech,
+		       info->rattlers);
 		printf("  DEM solve: %d mechanics steps, %.1f iterations a step on average (at most "
 		       "%d); %d step%s ended above the unbalanced-force ratio %.2g; worst ratio %.2g "
 		       "at t = %.0f s (step %d)\n",
@@ -314,6 +322,30 @@ static json_t *solve_json(const struct tc_twin_info *info)
 	return s;
 }
 
+static json_t *num_or_null(double v)
+{
+	return isfinite(v) ? json_real(v) : json_null();
+}
+
+/* The DEM packing's figures (docs/twin-dem.md: the packing). */
+static json_t *packing_json(const struct tc_twin_info *info)
+{
+	json_t *s = json_object();
+
+	json_object_set_new(s, "porosity_interior", num_or_null(info->porosity_layer));
+	json_object_set_new(s, "porosity_whole", num_or_null(info->porosity_layer_whole));
+	json_object_set_new(s, "skeleton_porosity_interior", num_or_null(info->porosity_interior));
+	json_object_set_new(s, "skeleton_porosity_whole", num_or_null(info->porosity));
+	json_object_set_new(s, "wall_band_mm", num_or_null(info->wall_band_mm));
+	json_object_set_new(s, "fines_mm", num_or_null(info->fines_mm));
+	json_object_set_new(s, "fines_fraction", num_or_null(info->fines_fraction));
+	json_object_set_new(s, "coordination", num_or_null(info->coordination));
+	json_object_set_new(s, "coordination_mechanical", num_or_null(info->coordination_mech));
+	json_object_set_new(s, "rattlers", json_integer(info->rattlers));
+	json_object_set_new(s, "cache", json_string(info->packing));
+	return s;
+}
+
 static void print_json(const struct tc_config *cfg, const struct tc_twin_info *info,
 		       const struct tc_twin_result *res)
 {
@@ -339,8 +371,10 @@ static void print_json(const struct tc_config *cfg, const struct tc_twin_info *i
 	json_object_set_new(o, "alpha", al);
 	json_object_set_new(o, "R", isfinite(res->R) ? json_real(res->R) : json_null());
 	json_object_set_new(o, "particles", json_integer(info->particles));
-	if (info->gravel == TC_GRAVEL_DEM)
+	if (info->gravel == TC_GRAVEL_DEM) {
 		json_object_set_new(o, "solve", solve_json(info));
+		json_object_set_new(o, "packing", packing_json(info));
+	}
 	json_object_set_new(o, "wall_s", json_real(res->wall_s));
 	s = json_dumps(o, JSON_REAL_PRECISION(8));
 	printf("%s\n", s);

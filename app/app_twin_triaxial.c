@@ -65,6 +65,7 @@ static json_t *test_json(const struct tc_triaxial_test *t)
 	json_object_set_new(e, "inertial_max", num(t->inertial_max));
 	json_object_set_new(e, "max_strain", num(t->max_strain));
 	json_object_set_new(e, "porosity", num(t->porosity));
+	json_object_set_new(e, "porosity_interior", num(t->porosity_interior));
 	json_object_set_new(e, "particles", json_integer(t->particles));
 	json_object_set_new(e, "wall_s", json_real(t->wall_s));
 	json_object_set_new(e, "curve", curve_json(t));

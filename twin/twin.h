@@ -122,7 +122,16 @@ struct tc_twin_info {
 	const char *gravel_name;
 	int particles;		/* DEM gravel particles (0 for a continuum) */
 	double size_cut_mm;	/* DEM: the lower size cut */
-	double porosity;	/* DEM: of the packing */
+	double porosity;	/* DEM: of the packing (the sphere skeleton, the whole mould) */
+	/* DEM: the packing's figures (docs/twin-dem.md: the packing): the skeleton's porosity
+	 * in the layer's interior (a band wall_band_mm from every wall and the top left out),
+	 * the layer's with the fines phase (finer than fines_mm, mass fraction fines_fraction)
+	 * in the interior and the whole mould, the coordination (closed contacts per particle,
+	 * pairs and walls; mechanical: without the rattlers, particles with fewer than two) */
+	double porosity_interior, porosity_layer, porosity_layer_whole;
+	double fines_mm, fines_fraction, wall_band_mm;
+	double coordination, coordination_mech;
+	int rattlers;
 	int zones;		/* asphalt zones of the composite beam */
 	double zone_mm;
 	double composite_xy_mm;	/* the composite's zones in plan (gravel none: zone_mm) */
@@ -201,6 +210,8 @@ struct tc_triaxial_test {
 	double inertial_max;	/* the largest inertial number ε̇ d √(ρ/p) over the shear */
 	double max_strain;	/* axial strain reached */
 	double porosity;
+	double porosity_interior; /* the skeleton's one mean diameter in from every wall, as
+				   * compacted (twin_dem_pack.c: tw_pack_dense, as the layer) */
 	int particles;
 	double wall_s;
 	int npoints;

@@ -121,7 +121,7 @@ static int parse_dem(const struct tc_cfg_ctx *cx, const config_setting_t *g, str
 					    "density_kg_m3", "kn_ks", "friction", "damping",
 					    "compaction_kPa", "seed", "contact_modulus_MPa",
 					    "rolling_friction", "bond_tensile_kPa", "bond_shear_kPa",
-					    NULL};
+					    "fines_mm", NULL};
 	static const double sieve[] = {26.5, 19.0, 13.2, 9.5, 4.75, 2.36, 1.18, 0.6, 0.075};
 	static const double pass[] = {100, 86, 73, 62, 45, 31, 22, 15, 5};
 	config_setting_t empty;
@@ -131,6 +131,9 @@ static int parse_dem(const struct tc_cfg_ctx *cx, const config_setting_t *g, str
 	TRY(known_or_empty(cx, &g, &empty, known));
 	TRY(tc_cfg_number(cx, g, "size_cut_mm", 0, 4.75, 0.5, 26.5, "mm", &v));
 	c->size_cut = v / 1000;
+	/* the fines phase: below it (or below the cut, if that is finer) no spheres */
+	TRY(tc_cfg_number(cx, g, "fines_mm", 0, 0.425, 0, 26.5, "mm", &v));
+	c->fines = v / 1000;
 	c->nsieve = (int)TC_ARRAY_SIZE(sieve);
 	for (int i = 0; i < c->nsieve; i++) {
 		c->sieve[i] = sieve[i] / 1000;

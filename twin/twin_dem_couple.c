@@ -1056,7 +1056,7 @@ void tw_demc_wall_balance(const struct tw_demc *d, double wall[6], double nodes[
 void tw_demc_info(const struct tw_demc *d, struct tc_twin_info *info)
 {
 	info->particles = d->np;
-	info->porosity = d->pk.porosity;
+	tw_packing_info(&d->pk, info);
 	info->bonds = d->nb;
 	info->zones = d->fd.nzone;
 	info->worst_ratio = d->worst_ratio;

@@ -44,6 +44,10 @@ struct tw_cfg {
 	double wall_friction;
 	/* DEM gravel */
 	double size_cut, dmax;	/* m */
+	/* the fines phase (twin_dem_pack.c): the gradation finer than this (or than the cut) is
+	 * not spheres but fills the skeleton's voids; its mass is carried by the spheres (their
+	 * density tw_sphere_density); 0: none, every size down to the cut is spheres. m */
+	double fines;
 	int nsieve;
 	double sieve[TW_MAX_SIEVES], passing[TW_MAX_SIEVES]; /* m, fraction */
 	double kn_ks, friction, damping, contact_modulus; /* -, -, -, Pa */
@@ -477,6 +481,16 @@ struct tw_packing {
 	char path[TC_PATH_LEN];
 	int from_cache;
 	double gen_wall_s;
+	struct tw_pack_figures {  /* tw_packing_measure */
+		double band;	  /* m: left out of the interior along each wall and the top */
+		double n_interior; /* the sphere skeleton's porosity in the interior */
+		double n_whole;	  /* ... and in the whole mould (= porosity) */
+		double fines_frac; /* the fines phase's mass fraction P(d_f) */
+		double fines;	  /* m: d_f as used, min(fines, size cut) */
+		double coord;	  /* closed contacts (pairs and walls) per particle */
+		double coord_mech; /* ... without the rattlers, and their contacts */
+		int rattlers;	  /* particles with fewer than two closed contacts */
+	} fig;
 };
 
 int tw_packing_get(const struct tw_cfg *c, double L, double W, double H, struct tw_packing *p);
@@ -485,6 +499,48 @@ void tw_packing_free(struct tw_packing *p);
  * particle's pairs by j, then its walls), a pair's ends as i < j. A function of the positions
  * alone: a packing gives the same arrays whatever order it came in. 0 or -ENOMEM. */
 int tw_packing_sort(struct tw_packing *p);
+/* The fines phase: d_f as used (min(fines, size cut); 0: none) and its mass fraction P(d_f). */
+double tw_fines_size(const struct tw_cfg *c);
+double tw_fines_fraction(const struct tw_cfg *c);
+/* The spheres' density: the grains' over 1 − P(d_f), so that the skeleton weighs what the layer
+ * does (the fines rest on it). */
+double tw_sphere_density(const struct tw_cfg *c);
+/* The layer's porosity with the fines phase filling the skeleton's voids, from the skeleton's
+ * n_s: 1 − (1 − n_s) / (1 − P). */
+static inline double tw_layer_porosity(double n_s, double fines_frac)
+{
+	return 1 - (1 - n_s) / (1 - fines_frac);
+}
+/* The volume of a sphere (centre x, radius R) inside the box lo..hi: exact areas of its slices
+ * (a disc in a rectangle, closed form) integrated over height (adaptive Gauss–Kronrod, QAGP,
+ * the slices' kinks as break points, to 1e-12 relative). */
+double tw_sphere_box_volume(const double x[3], double R, const double lo[3], const double hi[3]);
+/* The solid volume of n spheres inside the box lo..hi. */
+double tw_solid_in_box(const double *x, const double *r, int n, const double lo[3],
+		       const double hi[3]);
+/* The packing's figures (p->fig): the skeleton's porosity in the interior (a band of one mean
+ * diameter left out along every wall and the top), in the whole mould, the coordination. */
+void tw_packing_measure(struct tw_packing *p, const struct tw_cfg *c);
+/* Into the twin's info: the packing's figures. */
+void tw_packing_info(const struct tw_packing *p, struct tc_twin_info *info);
+/* Random placement without overlap of spheres at a fraction s of the radii rf (largest first)
+ * in the box lo..hi (d->x). The count placed, or -EAGAIN / -ENOMEM. */
+int tw_pack_place(struct tw_dem *d, const double *rf, double s, const double lo[3],
+		  const double hi[3], uint64_t seed);
+/* Makes a skeleton dense, the layer's and the triaxial sample's alike: the spheres (placed by
+ * tw_pack_place at PACK_PLACE_SCALE of rf, by id, in a box where at full size they fill about
+ * half of it) grow to rf without friction, the walls in `servo` (bit k: wall k, -x +x -y +y
+ * -z +z) compact them, still without friction, to the compaction stress and hold it until
+ * they are at rest (the densest state they reach); then friction (mu on pairs, mu_wall on the
+ * walls) and gravity g come on at the same stress, to rest. Returns the cycles, or < 0. */
+struct tw_pack_spec {
+	double density;	/* of the spheres, kg/m³ */
+	double stress;	/* Pa */
+	unsigned servo;
+	double mu, mu_wall, g;
+};
+long tw_pack_dense(struct tw_dem *d, const double *rf, const struct tw_pack_spec *s);
+#define PACK_PLACE_SCALE 0.55
 /* Radii with the gradation for a solid volume; deterministic in seed. */
 int tw_gradation_radii(const struct tw_cfg *c, double volume, uint64_t seed, double **r, int *n);
 /* Generates a packing in a box (no cache): radius expansion to the porosity, friction on,

@@ -2,8 +2,9 @@
  * twin_triaxial.c - a check of the DEM gravel against the lab, as the study made it: a
  * simulated triaxial test of a sample of the shipped packing's material (the same gradation,
  * size cut, contact model and micro-parameters as twin.conf gives the layer) at the confining
- * stresses 27.6, 68.9 and 103.4 kPa. The sample is a cube of spheres compacted frictionlessly
- * to the confining stress; then the friction comes on, the four side walls are servoed to the
+ * stresses 27.6, 68.9 and 103.4 kPa. The sample is a cube of spheres made dense as the layer is
+ * (twin_dem_pack.c, tw_pack_dense: frictionless radius expansion and compaction to the
+ * compaction stress, then friction on), brought to the confining stress; then the four side walls are servoed to the
  * confining stress (their largest and rms relative error over the shear are reported) and the
  * frictionless top platen moves down, slowly from rest through the elastic stage, then faster,
  * to 8 % axial strain. At 10⁻³ axial strain the platen backs off 10⁻⁴ and comes back: the
@@ -227,55 +228,6 @@ static double box_volume(const struct tw_dem *d)
 	return (d->hi[0] - d->lo[0]) * (d->hi[1] - d->lo[1]) * (d->hi[2] - d->lo[2]);
 }
 
-/* Loose random placement at half the radii in the cube (no overlap); -EAGAIN if it is full. */
-static int place_sample(const struct tw_cfg *c, double side, const double *rf, struct tw_dem *d)
-{
-	gsl_rng *rng = gsl_rng_alloc(gsl_rng_mt19937);
-	int placed = 0;
-
-	if (!rng)
-		return -ENOMEM;
-	gsl_rng_set(rng, (unsigned long)c->seed + 12);
-	for (int i = 0; i < d->n; i++) {
-		for (int attempt = 0; attempt < 5000; attempt++) {
-			int ok = 1;
-			double p[3], ri = 0.5 * rf[i];
-			for (int k = 0; k < 3; k++)
-				p[k] = ri + (side - 2 * ri) * gsl_rng_uniform(rng);
-			for (int j = 0; j < placed && ok; j++) {
-				double dd = 0, rr = ri + 0.5 * rf[j];
-				for (int k = 0; k < 3; k++)
-					dd += (p[k] - d->x[3 * j + k]) * (p[k] - d->x[3 * j + k]);
-				ok = dd >= rr * rr;
-			}
-			if (ok) {
-				memcpy(d->x + 3 * i, p, sizeof(p));
-				placed++;
-				break;
-			}
-		}
-		if (placed != i + 1) {
-			gsl_rng_free(rng);
-			return tc_err(-EAGAIN, "triaxial: cannot place the sample's particles");
-		}
-	}
-	gsl_rng_free(rng);
-	return 0;
-}
-
-/* Growth of the radii without friction, then the walls by servo to an isotropic σ3. */
-static void grow_radii(struct tw_dem *d, const double *rf, double density)
-{
-	for (int stage = 1; stage <= 20; stage++) {
-		double sc = 0.5 + 0.5 * stage / 20.0;
-		for (int i = 0; i < d->n; i++)
-			d->r[i] = rf[d->id[i]] * sc; /* the kernel renumbers its particles */
-		tw_dem_masses(d, density, 1);
-		tw_dem_neighbours(d);
-		tw_dem_cycle(d, 1e-2, 50, 300);
-	}
-}
-
 /* All six walls by servo to an isotropic σ3, until the sample is at rest there. */
 static void servo_isotropic(struct tw_dem *d, double rmin, double s3)
 {
@@ -440,6 +392,12 @@ static int one_test(const struct tw_cfg *c, double side, double s3, struct tc_tr
 	double *rf = NULL, w0 = tc_wall_now();
 	int n, rc;
 
+	/* the sample is made as the layer is (tw_pack_dense): at full size the spheres fill
+	 * half of the cube they start in; all six walls compact them to the compaction stress,
+	 * frictionless, then with the friction on; the walls stay frictionless */
+	struct tw_pack_spec ps = {tw_sphere_density(c), c->compaction, 0x3f, c->friction, 0, 0};
+	double lo[3] = {0, 0, 0}, hi[3], dmean = 0, band_lo[3], band_hi[3];
+
 	rc = tw_gradation_radii(c, 0.62 * side * side * side, c->seed + 11, &rf, &n);
 	if (rc < 0)
 		return rc;
@@ -449,32 +407,42 @@ static int one_test(const struct tw_cfg *c, double side, double s3, struct tc_tr
 		return rc;
 	}
 	for (int k = 0; k < 3; k++) {
-		d.lo[k] = 0;
-		d.hi[k] = side;
+		d.lo[k] = lo[k] = 0;
+		d.hi[k] = hi[k] = side * cbrt(0.62 / 0.5);
 		d.wall_on[2 * k] = d.wall_on[2 * k + 1] = 1;
 	}
-	rc = place_sample(c, side, rf, &d);
+	rc = tw_pack_place(&d, rf, PACK_PLACE_SCALE, lo, hi, c->seed + 12);
 	if (rc < 0)
 		goto out;
 	d.E = c->contact_modulus;
 	d.kn_ks = c->kn_ks;
 	d.damp = c->damping;
-	d.mu = 0;
-	d.mu_wall = 0;
-	d.g = 0;
-	d.skin = 0.2 * rf[n - 1];
-	grow_radii(&d, rf, c->dem_density);
-	rc = tw_triaxial_test_sample(&d, c->dem_density, c->friction, s3, END_STRAIN, t);
+	if (tw_pack_dense(&d, rf, &ps) < 0) {
+		rc = -EIO;
+		goto out;
+	}
+	for (int i = 0; i < n; i++)
+		dmean += 2 * d.r[i] / n;
+	for (int k = 0; k < 3; k++) {
+		band_lo[k] = d.lo[k] + dmean;
+		band_hi[k] = d.hi[k] - dmean;
+	}
+	t->porosity_interior = 1 - tw_solid_in_box(d.x, d.r, n, band_lo, band_hi) /
+				       ((band_hi[0] - band_lo[0]) * (band_hi[1] - band_lo[1]) *
+					(band_hi[2] - band_lo[2]));
+	rc = tw_triaxial_test_sample(&d, ps.density, c->friction, s3, END_STRAIN, t);
 	if (rc < 0)
 		goto out;
 	t->wall_s = tc_wall_now() - w0;
 	if (log)
 		fprintf(
 		    log,
-		    "tcrig: twin: triaxial at %.1f kPa: %d particles, porosity %.3f, peak "
+		    "tcrig: twin: triaxial at %.1f kPa: %d particles, porosity %.3f (the skeleton's "
+		    "interior as compacted %.3f), peak "
 		    "deviator %.1f kPa at %.2f %%, elastic %.1f MPa, E50 %.1f MPa, Eur %.1f MPa, "
 		    "servo within %.2f %%, I <= %.1e, %.1f s\n",
-		    s3 / 1e3, n, t->porosity, t->peak_deviator_kPa, 100 * t->peak_strain,
+		    s3 / 1e3, n, t->porosity, t->porosity_interior, t->peak_deviator_kPa,
+		    100 * t->peak_strain,
 		    t->elastic_MPa, t->E50_MPa, t->Eur_MPa, 100 * t->servo_max, t->inertial_max,
 		    t->wall_s);
 	rc = n;
