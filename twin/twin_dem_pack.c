@@ -32,7 +32,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
-#define PACK_MAGIC "TCRIGPK3"
+#define PACK_MAGIC  "TCRIGPK3"
 #define GEN_MODULUS TW_GEN_MODULUS
 /* The first guess of the whole mould's porosity (spheres only, the walls' loosening with it)
  * that sets the count of spheres; a second pass corrects it. */
@@ -216,7 +216,7 @@ int tw_pack_place(struct tw_dem *d, const double *rf, double s, const double lo[
 	return rc;
 }
 
-/* ---- making a skeleton dense ---------------------------------------------------------------- */
+/* ---- making a skeleton dense ------------------------------------------------------------- */
 
 #define PACK_GROW_STAGES 20	/* radius expansion from PACK_PLACE_SCALE to full size */
 #define PACK_GROW_CYCLES 400	/* at most, a stage */
@@ -305,7 +305,7 @@ long tw_pack_dense(struct tw_dem *d, const double *rf, const struct tw_pack_spec
 	return k < 0 ? k : cyc + k;
 }
 
-/* ---- measuring it ----------------------------------------------------------------------------- */
+/* ---- measuring it ------------------------------------------------------------------------ */
 
 /* S(u) = ∫0^u √(ρ² − X²) dX */
 static double chord_integral(double u, double rho)
@@ -572,8 +572,12 @@ static long dense_layer(const struct tw_cfg *c, double L, double W, double H, do
 			struct tw_dem *d, double **rf, FILE *log)
 {
 	double lo[3] = {0, 0, 0}, hi[3] = {L, W, 0};
-	struct tw_pack_spec s = {tw_sphere_density(c), c->compaction, 1u << 5, c->friction,
-				 c->wall_friction, TW_G};
+	struct tw_pack_spec s = {.density = tw_sphere_density(c),
+				 .stress = c->compaction,
+				 .servo = 1u << 5,
+				 .mu = c->friction,
+				 .mu_wall = c->wall_friction,
+				 .g = TW_G};
 	int n, rc;
 	long cyc;
 
@@ -590,9 +594,10 @@ static long dense_layer(const struct tw_cfg *c, double L, double W, double H, do
 	hi[2] = vsolid / (0.5 * L * W);
 	if (hi[2] < H)
 		hi[2] = H;
-	log_line(log, "making the gravel packing: %d spheres (%.3g to %.3g mm, size cut %.3g mm, "
-		      "fines below %.3g mm: %.0f %% of the mass) in %.0f x %.0f x %.0f mm (once; "
-		      "then cached)",
+	log_line(log,
+		 "making the gravel packing: %d spheres (%.3g to %.3g mm, size cut %.3g mm, "
+		 "fines below %.3g mm: %.0f %% of the mass) in %.0f x %.0f x %.0f mm (once; "
+		 "then cached)",
 		 n, 2e3 * (*rf)[n - 1], 2e3 * (*rf)[0], c->size_cut * 1e3, tw_fines_size(c) * 1e3,
 		 100 * tw_fines_fraction(c), L * 1e3, W * 1e3, H * 1e3);
 	d->E = GEN_MODULUS;
@@ -609,8 +614,8 @@ static long dense_layer(const struct tw_cfg *c, double L, double W, double H, do
 		return rc;
 	cyc = tw_pack_dense(d, *rf, &s);
 	if (cyc >= 0)
-		log_line(log, "  compacted at %.0f kPa: lid at %.2f mm, %ld cycles", c->compaction / 1e3,
-			 d->hi[2] * 1e3, cyc);
+		log_line(log, "  compacted at %.0f kPa: lid at %.2f mm, %ld cycles",
+			 c->compaction / 1e3, d->hi[2] * 1e3, cyc);
 	return cyc;
 }
 
@@ -700,9 +705,10 @@ int tw_packing_generate(const struct tw_cfg *c, double L, double W, double H, do
 		goto fail;
 	tw_packing_measure(p, c);
 	p->gen_wall_s = tc_wall_now() - w0;
-	log_line(log, "  settled: top at %.2f mm, skeleton porosity %.3f in the interior (%.3f in "
-		      "the whole mould), the layer with the fines %.3f; coordination %.2f (%.2f "
-		      "without %d rattlers); %d contacts, %ld cycles in all, %.1f s",
+	log_line(log,
+		 "  settled: top at %.2f mm, skeleton porosity %.3f in the interior (%.3f in "
+		 "the whole mould), the layer with the fines %.3f; coordination %.2f (%.2f "
+		 "without %d rattlers); %d contacts, %ld cycles in all, %.1f s",
 		 p->H * 1e3, p->fig.n_interior, p->fig.n_whole,
 		 tw_layer_porosity(p->fig.n_interior, p->fig.fines_frac), p->fig.coord,
 		 p->fig.coord_mech, p->fig.rattlers, p->nc, cyc, p->gen_wall_s);
@@ -815,14 +821,14 @@ int tw_packing_sort(struct tw_packing *p)
 
 static void cache_key(const struct tw_cfg *c, double L, double W, double H, char *key, size_t n)
 {
-	size_t len = (size_t)snprintf(key, n,
-				      "v7;L=%.6g;W=%.6g;H=%.6g;cut=%.6g;fines=%.6g;n0=%.6g;"
-				      "kn_ks=%.6g;mu=%.6g;wall=%.6g;comp=%.6g;lid=%.6g;rho=%.6g;"
-				      "damp=%.6g;seed=%llu;Egen=%.6g;sieves=",
-				      L, W, H, c->size_cut, tw_fines_size(c), PACK_FIRST_GUESS,
-				      c->kn_ks, c->friction, c->wall_friction, c->compaction,
-				      c->lid_stress, c->dem_density, c->damping,
-				      (unsigned long long)c->seed, GEN_MODULUS);
+	size_t len =
+	    (size_t)snprintf(key, n,
+			     "v7;L=%.6g;W=%.6g;H=%.6g;cut=%.6g;fines=%.6g;n0=%.6g;"
+			     "kn_ks=%.6g;mu=%.6g;wall=%.6g;comp=%.6g;lid=%.6g;rho=%.6g;"
+			     "damp=%.6g;seed=%llu;Egen=%.6g;sieves=",
+			     L, W, H, c->size_cut, tw_fines_size(c), PACK_FIRST_GUESS, c->kn_ks,
+			     c->friction, c->wall_friction, c->compaction, c->lid_stress,
+			     c->dem_density, c->damping, (unsigned long long)c->seed, GEN_MODULUS);
 	for (int i = 0; i < c->nsieve && len < n; i++)
 		len += (size_t)snprintf(key + len, n - len, "%.6g:%.6g,", c->sieve[i], c->passing[i]);
 }

@@ -2,15 +2,16 @@
  * twin_triaxial.c - a check of the DEM gravel against the lab, as the study made it: a
  * simulated triaxial test of a sample of the shipped packing's material (the same gradation,
  * size cut, contact model and micro-parameters as twin.conf gives the layer) at the confining
- * stresses 27.6, 68.9 and 103.4 kPa. The sample is a cube of spheres made dense as the layer is
- * (twin_dem_pack.c, tw_pack_dense: frictionless radius expansion and compaction to the
- * compaction stress, then friction on), brought to the confining stress; then the four side walls are servoed to the
- * confining stress (their largest and rms relative error over the shear are reported) and the
- * frictionless top platen moves down, slowly from rest through the elastic stage, then faster,
- * to 8 % axial strain. At 10⁻³ axial strain the platen backs off 10⁻⁴ and comes back: the
- * unload-reload cycle at the strain level the composite puts on the gravel. Quasi-static: the
- * inertial number I = ε̇ d √(ρ/p) (d the mean diameter, ρ the particles' real density, p the
- * mean stress) is recorded at every step and its largest value over the shear reported.
+ * stresses 27.6, 68.9 and 103.4 kPa. The sample is a cube of spheres made dense as the layer
+ * is (twin_dem_pack.c, tw_pack_dense: frictionless radius expansion and compaction to the
+ * compaction stress, then friction on) and brought to the confining stress; then the four
+ * side walls are servoed to the confining stress (their largest and rms relative error over
+ * the shear are reported) and the frictionless top platen moves down, slowly from rest
+ * through the elastic stage, then faster, to 8 % axial strain. At 10⁻³ axial strain the
+ * platen backs off 10⁻⁴ and comes back: the unload-reload cycle at the strain level the
+ * composite puts on the gravel. Quasi-static: the inertial number I = ε̇ d √(ρ/p) (d the mean
+ * diameter, ρ the particles' real density, p the mean stress) is recorded at every step and its
+ * largest value over the shear reported.
  * Reported per test: the curve, the elastic-stage slope, E50, the peak deviator, the
  * unload-reload modulus; over the three: the Mohr–Coulomb envelope of the peaks.
  */
@@ -437,14 +438,13 @@ static int one_test(const struct tw_cfg *c, double side, double s3, struct tc_tr
 	if (log)
 		fprintf(
 		    log,
-		    "tcrig: twin: triaxial at %.1f kPa: %d particles, porosity %.3f (the skeleton's "
-		    "interior as compacted %.3f), peak "
-		    "deviator %.1f kPa at %.2f %%, elastic %.1f MPa, E50 %.1f MPa, Eur %.1f MPa, "
-		    "servo within %.2f %%, I <= %.1e, %.1f s\n",
+		    "tcrig: twin: triaxial at %.1f kPa: %d particles, porosity %.3f (the "
+		    "skeleton's interior as compacted %.3f), peak deviator %.1f kPa at %.2f %%, "
+		    "elastic %.1f MPa, E50 %.1f MPa, Eur %.1f MPa, servo within %.2f %%, "
+		    "I <= %.1e, %.1f s\n",
 		    s3 / 1e3, n, t->porosity, t->porosity_interior, t->peak_deviator_kPa,
-		    100 * t->peak_strain,
-		    t->elastic_MPa, t->E50_MPa, t->Eur_MPa, 100 * t->servo_max, t->inertial_max,
-		    t->wall_s);
+		    100 * t->peak_strain, t->elastic_MPa, t->E50_MPa, t->Eur_MPa,
+		    100 * t->servo_max, t->inertial_max, t->wall_s);
 	rc = n;
 out:
 	tw_dem_free(&d);

@@ -32,8 +32,7 @@ static void a_sphere_in_a_box_is_its_cap_half_quarter_eighth(void **state)
 	assert_near(tw_sphere_box_volume(x, R, lo, hi), V, 1e-12 * V);
 	/* a cap of height h: π h² (3R − h) / 3, cut by a side (x) wall, not the floor */
 	hi[0] = x[0] - R + h;
-	assert_near(tw_sphere_box_volume(x, R, lo, hi), M_PI * h * h * (3 * R - h) / 3,
-			    1e-10 * V);
+	assert_near(tw_sphere_box_volume(x, R, lo, hi), M_PI * h * h * (3 * R - h) / 3, 1e-10 * V);
 	hi[0] = x[0];
 	assert_near(tw_sphere_box_volume(x, R, lo, hi), V / 2, 1e-10 * V);
 	lo[1] = x[1];
@@ -112,7 +111,7 @@ static void the_interior_leaves_out_the_walls_loose_band(void **state)
 	assert_near(p.fig.band, a, 1e-15);
 	assert_near(p.fig.n_interior, 1 - M_PI / 6, 1e-10);
 	assert_near(p.fig.n_whole, 1 - m * m * m * M_PI / (6.0 * (m + 1) * (m + 1) * (m + 1)),
-			    1e-10);
+		    1e-10);
 	assert_near(p.fig.fines_frac, 0, 0);
 	assert_near(tw_layer_porosity(0.36, 0.15), 1 - 0.64 / 0.85, 1e-15);
 	tw_packing_free(&p);
@@ -148,7 +147,8 @@ static void coordination_counts_closed_contacts_and_leaves_out_rattlers(void **s
 			double d2 = 0;
 
 			for (int e = 0; e < 3; e++)
-				d2 += (p.x[3 * i + e] - p.x[3 * j + e]) * (p.x[3 * i + e] - p.x[3 * j + e]);
+				d2 += (p.x[3 * i + e] - p.x[3 * j + e]) *
+				      (p.x[3 * i + e] - p.x[3 * j + e]);
 			if (d2 < 1.01 * a * a) {
 				p.c[k++] = (struct tw_pcontact){.i = i, .j = j, .gap = -1e-6};
 				pairs++;
