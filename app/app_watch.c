@@ -511,8 +511,9 @@ static void on_event(void *ctx, const struct tc_event *ev)
 		tc_monitor_push_event(w->mon, ev);
 }
 
-/* The twin's solve over the run, as attributes of /twin (docs/twin-dem.md: the coupled solve
- * and its convergence), for a model that has one. */
+/* The twin's solve over the run and the packing it solves on, as attributes of /twin
+ * (docs/twin-dem.md: the coupled solve and its convergence, the packing), for a model that has
+ * one. */
 static void record_twin_solve(struct tc_watch *w, const struct tc_truth_solve *s)
 {
 	if (!s->have)
@@ -525,6 +526,11 @@ static void record_twin_solve(struct tc_watch *w, const struct tc_truth_solve *s
 	tc_run_set_twin_attr(w->run, "solve_mean_iterations", s->mean_iterations);
 	tc_run_set_twin_attr(w->run, "solve_tolerance", s->tolerance);
 	tc_run_set_twin_attr(w->run, "solve_max_iterations", (double)s->max_iterations);
+	tc_run_set_twin_attr(w->run, "packing_porosity_interior", s->porosity_interior);
+	tc_run_set_twin_attr(w->run, "packing_skeleton_porosity_interior",
+			     s->skeleton_porosity_interior);
+	tc_run_set_twin_attr(w->run, "packing_coordination", s->coordination);
+	tc_run_set_twin_attr(w->run, "packing_coordination_mechanical", s->coordination_mech);
 }
 
 static void on_finish(void *ctx)

@@ -116,6 +116,10 @@ struct tc_truth_solve {
 	long steps, unconverged, worst_step;
 	double worst_ratio, worst_t_s, mean_iterations, tolerance;
 	int max_iterations;
+	/* the DEM packing it solves on (docs/twin-dem.md: the packing): the layer's porosity in
+	 * its interior with the fines phase, the sphere skeleton's, the coordination and the
+	 * mechanical coordination */
+	double porosity_interior, skeleton_porosity_interior, coordination, coordination_mech;
 };
 
 struct tc_truth_ops {

@@ -81,6 +81,10 @@ static void twin_truth_solve(void *st, struct tc_truth_solve *s)
 	s->mean_iterations = info.mean_iterations;
 	s->tolerance = info.tolerance;
 	s->max_iterations = info.max_iterations;
+	s->porosity_interior = info.porosity_layer;
+	s->skeleton_porosity_interior = info.porosity_interior;
+	s->coordination = info.coordination;
+	s->coordination_mech = info.coordination_mech;
 }
 
 const struct tc_truth_ops tc_truth_twin = {

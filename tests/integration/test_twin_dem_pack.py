@@ -11,6 +11,7 @@ import shutil
 import tempfile
 import unittest
 
+import h5py
 import numpy as np
 from scipy.spatial import cKDTree
 
@@ -166,6 +167,28 @@ class PackingCache(TempDirTest):
         self.edit("twin.conf", "fines_mm = 0.425;", "fines_mm = -1;")
         p = run(["twin", "--rig", self.rig, "--gravel", "dem"] + self.COARSE, check=2)
         self.assertTrue(re.search(r"fines_mm", p.stderr), p.stderr)
+
+
+class SessionPacking(TempDirTest):
+    """A session with the DEM twin alongside records its packing's figures in /twin."""
+    ALONGSIDE = "twin"
+
+    def test_the_session_s_twin_group_carries_the_packing(self):
+        self.edit("twin.conf", "size_cut_mm = 9.5;", "size_cut_mm = 13.2;")
+        self.edit("twin.conf", "dem_max_iterations = 40;", "dem_max_iterations = 3;")
+        cache, out = self.path("cache"), self.path("s.h5")
+        run(["run", "--sim", "--speed", "max", "--final", "0", "-o", out, "-c", self.rig],
+            check=0, timeout=300, env={"TCRIG_CACHE": cache})
+        pk = json.loads(run(["twin", "--rig", self.rig, "--cache", cache, "--final", "0",
+                             "--json"], check=0).stdout)["packing"]
+        with h5py.File(out, "r") as f:
+            a = dict(f["twin"].attrs)
+        for attr, key in (("packing_porosity_interior", "porosity_interior"),
+                          ("packing_skeleton_porosity_interior", "skeleton_porosity_interior"),
+                          ("packing_coordination", "coordination"),
+                          ("packing_coordination_mechanical", "coordination_mechanical")):
+            self.assertAlmostEqual(a[attr], pk[key], delta=1e-6, msg=attr)
+        self.assertTrue(0.1 < a["packing_porosity_interior"] < 0.4, a)
 
 
 if __name__ == "__main__":
