@@ -541,10 +541,12 @@ struct tw_pack_spec {
 };
 long tw_pack_dense(struct tw_dem *d, const double *rf, const struct tw_pack_spec *s);
 #define PACK_PLACE_SCALE 0.55
-/* Radii with the gradation for a solid volume; deterministic in seed. */
+/* Radii with the gradation (coarser than d_f; between d_f and the cut at the cut) for a volume
+ * of spheres; deterministic in seed. */
 int tw_gradation_radii(const struct tw_cfg *c, double volume, uint64_t seed, double **r, int *n);
-/* Generates a packing in a box (no cache): radius expansion to the porosity, friction on,
- * compaction by a platen at the compaction stress, unloading, settling under gravity. */
+/* Generates the layer's packing in the mould (no cache): tw_pack_dense with the lid servoed,
+ * the count of spheres from porosity (the whole mould's, a first guess: corrected once if the
+ * layer ends more than 1 % off H), unloading to the beam's weight, measured. */
 int tw_packing_generate(const struct tw_cfg *c, double L, double W, double H, double porosity,
 			struct tw_packing *p, FILE *log);
 
