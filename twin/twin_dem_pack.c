@@ -259,14 +259,19 @@ static double servo_walls(struct tw_dem *d, unsigned mask, double target, double
 static long servo_to_rest(struct tw_dem *d, unsigned mask, double target, double step, long min,
 			  long max)
 {
-	for (long k = 0; k < max; k++) {
-		double e = servo_walls(d, mask, target, step), ratio = tw_dem_step(d);
+	double e = 1, ratio = 1;
 
+	for (long k = 0; k < max; k++) {
+		e = servo_walls(d, mask, target, step);
+		ratio = tw_dem_step(d);
 		if (!isfinite(ratio))
 			return tc_err(-EIO, "twin: the packing's cycling failed");
 		if (k >= min && ratio < PACK_REST_RATIO && e < PACK_REST_STRESS)
 			return k + 1;
 	}
+	tc_warn("twin: a packing stage did not come to rest in %ld cycles (unbalanced-force "
+		"ratio %.2g, walls within %.1f %% of %.0f Pa); going on from there",
+		max, ratio, 100 * e, target);
 	return max;
 }
 
