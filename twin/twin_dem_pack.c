@@ -220,7 +220,8 @@ int tw_pack_place(struct tw_dem *d, const double *rf, double s, const double lo[
 
 #define PACK_GROW_STAGES 20	/* radius expansion from PACK_PLACE_SCALE to full size */
 #define PACK_GROW_CYCLES 400	/* at most, a stage */
-#define PACK_SERVO_STEP	 2e-4	/* a servoed wall's largest move a cycle, in smallest radii */
+#define PACK_SERVO_STEP	 2e-4	/* a servoed wall's largest move a cycle, in smallest radii,
+				 * at the packing's modulus GEN_MODULUS */
 #define PACK_REST_RATIO	 1e-5	/* at rest: the unbalanced-force ratio (PFC's default) */
 #define PACK_REST_STRESS 0.01	/* ... and every servoed wall within this of its stress */
 #define PACK_MAX_CYCLES	 150000 /* a stage held to rest: at most */
@@ -233,7 +234,10 @@ static double wall_area(const struct tw_dem *d, int k)
 }
 
 /* The walls in mask move toward the stress target: each by step times its relative stress
- * error (clamped to ±1), outward when it carries too much. Returns the largest error. */
+ * error (clamped to ±1), outward when it carries too much; not within half the stress
+ * tolerance of it (a dead band: walls that keep moving by a little keep the sample from
+ * coming to rest, six of them around a triaxial sample by a ratio of 10⁻³). Returns the
+ * largest error. */
 static double servo_walls(struct tw_dem *d, unsigned mask, double target, double step)
 {
 	double worst = 0;
@@ -245,11 +249,13 @@ static double servo_walls(struct tw_dem *d, unsigned mask, double target, double
 			continue;
 		e = (d->wall_force[k] / wall_area(d, k) - target) / target;
 		e = e > 1 ? 1 : e < -1 ? -1 : e;
+		worst = fabs(e) > worst ? fabs(e) : worst;
+		if (fabs(e) < PACK_REST_STRESS / 2)
+			continue;
 		if (k & 1)
 			d->hi[k >> 1] += step * e;
 		else
 			d->lo[k >> 1] -= step * e;
-		worst = fabs(e) > worst ? fabs(e) : worst;
 	}
 	return worst;
 }
@@ -257,7 +263,7 @@ static double servo_walls(struct tw_dem *d, unsigned mask, double target, double
 /* Cycles with the walls in mask servoed to target until at rest (PACK_REST_*, after at least
  * min cycles) or max cycles; the cycles, or -EIO if the kernel failed. */
 static long servo_to_rest(struct tw_dem *d, unsigned mask, double target, double step, long min,
-			  long max)
+			  long max, const char *what)
 {
 	double e = 1, ratio = 1;
 
@@ -269,9 +275,9 @@ static long servo_to_rest(struct tw_dem *d, unsigned mask, double target, double
 		if (k >= min && ratio < PACK_REST_RATIO && e < PACK_REST_STRESS)
 			return k + 1;
 	}
-	tc_warn("twin: a packing stage did not come to rest in %ld cycles (unbalanced-force "
+	tc_warn("twin: the packing's %s did not come to rest in %ld cycles (unbalanced-force "
 		"ratio %.2g, walls within %.1f %% of %.0f Pa); going on from there",
-		max, ratio, 100 * e, target);
+		what, max, ratio, 100 * e, target);
 	return max;
 }
 
@@ -282,7 +288,10 @@ long tw_pack_dense(struct tw_dem *d, const double *rf, const struct tw_pack_spec
 
 	for (int i = 0; i < d->n; i++)
 		rmin = rf[i] < rmin ? rf[i] : rmin;
-	step = PACK_SERVO_STEP * rmin;
+	/* the servo's gain is the walls' stiffness (∝ E) times its step over the stress: a
+	 * stiffer sample (the triaxial's, at the contact modulus) takes a smaller step, or its
+	 * six walls ring and it never comes to rest */
+	step = PACK_SERVO_STEP * rmin * (GEN_MODULUS / d->E);
 	d->mu = d->mu_wall = d->g = 0;
 	d->skin = 0.2 * rmin;
 	for (int st = 1; st <= PACK_GROW_STAGES; st++) {
@@ -299,14 +308,16 @@ long tw_pack_dense(struct tw_dem *d, const double *rf, const struct tw_pack_spec
 		cyc += k;
 	}
 	/* frictionless compaction to the densest state, then friction and gravity on */
-	k = servo_to_rest(d, s->servo, s->stress, step, 1000, PACK_MAX_CYCLES);
+	k = servo_to_rest(d, s->servo, s->stress, step, 1000, PACK_MAX_CYCLES,
+			  "frictionless compaction");
 	if (k < 0)
 		return k;
 	cyc += k;
 	d->mu = s->mu;
 	d->mu_wall = s->mu_wall;
 	d->g = s->g;
-	k = servo_to_rest(d, s->servo, s->stress, step, 1000, PACK_MAX_CYCLES);
+	k = servo_to_rest(d, s->servo, s->stress, step, 1000, PACK_MAX_CYCLES,
+			  "compaction with friction");
 	return k < 0 ? k : cyc + k;
 }
 
@@ -641,7 +652,7 @@ static long unload(struct tw_dem *d, double from, double to, double step)
 		if (!isfinite(tw_dem_step(d)))
 			return tc_err(-EIO, "twin: the packing's cycling failed");
 	}
-	k = servo_to_rest(d, 1u << 5, to, step * to / from, 1000, PACK_MAX_CYCLES);
+	k = servo_to_rest(d, 1u << 5, to, step * to / from, 1000, PACK_MAX_CYCLES, "unloading");
 	return k < 0 ? k : ramp + k;
 }
 
@@ -828,7 +839,7 @@ static void cache_key(const struct tw_cfg *c, double L, double W, double H, char
 {
 	size_t len =
 	    (size_t)snprintf(key, n,
-			     "v7;L=%.6g;W=%.6g;H=%.6g;cut=%.6g;fines=%.6g;n0=%.6g;"
+			     "v8;L=%.6g;W=%.6g;H=%.6g;cut=%.6g;fines=%.6g;n0=%.6g;"
 			     "kn_ks=%.6g;mu=%.6g;wall=%.6g;comp=%.6g;lid=%.6g;rho=%.6g;"
 			     "damp=%.6g;seed=%llu;Egen=%.6g;sieves=",
 			     L, W, H, c->size_cut, tw_fines_size(c), PACK_FIRST_GUESS, c->kn_ks,
