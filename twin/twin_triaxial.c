@@ -415,18 +415,13 @@ static int one_test(const struct tw_cfg *c, double side, double s3, struct tc_tr
 	rc = tw_pack_place(&d, rf, PACK_PLACE_SCALE, lo, hi, c->seed + 12);
 	if (rc < 0)
 		goto out;
-	d.E = TW_GEN_MODULUS; /* made as the layer is, then tested at the contact modulus */
+	d.E = c->contact_modulus;
 	d.kn_ks = c->kn_ks;
 	d.damp = c->damping;
 	if (tw_pack_dense(&d, rf, &ps) < 0) {
 		rc = -EIO;
 		goto out;
 	}
-	d.E = c->contact_modulus;
-	tw_dem_masses(&d, ps.density, 1); /* the time step, */
-	rc = tw_dem_neighbours(&d);	  /* the pairs' stiffnesses */
-	if (rc < 0)
-		goto out;
 	for (int i = 0; i < n; i++)
 		dmean += 2 * d.r[i] / n;
 	for (int k = 0; k < 3; k++) {
