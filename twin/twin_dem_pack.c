@@ -235,9 +235,8 @@ static double wall_area(const struct tw_dem *d, int k)
 
 /* The walls in mask move toward the stress target: each by step times its relative stress
  * error (clamped to ±1), outward when it carries too much; not within half the stress
- * tolerance of it (a dead band: walls that keep moving by a little keep the sample from
- * coming to rest, six of them around a triaxial sample by a ratio of 10⁻³). Returns the
- * largest error. */
+ * tolerance of it (a dead band: walls already within the tolerance do not keep stirring the
+ * spheres). Returns the largest error. */
 static double servo_walls(struct tw_dem *d, unsigned mask, double target, double step)
 {
 	double worst = 0;
@@ -289,8 +288,8 @@ long tw_pack_dense(struct tw_dem *d, const double *rf, const struct tw_pack_spec
 	for (int i = 0; i < d->n; i++)
 		rmin = rf[i] < rmin ? rf[i] : rmin;
 	/* the servo's gain is the walls' stiffness (∝ E) times its step over the stress: a
-	 * stiffer sample (the triaxial's, at the contact modulus) takes a smaller step, or its
-	 * six walls ring and it never comes to rest */
+	 * stiffer sample (the triaxial's, at the contact modulus) takes a smaller step (a
+	 * larger one left its six walls ringing, at a ratio of 10⁻²) */
 	step = PACK_SERVO_STEP * rmin * (GEN_MODULUS / d->E);
 	d->mu = d->mu_wall = d->g = 0;
 	d->skin = 0.2 * rmin;
