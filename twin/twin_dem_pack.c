@@ -234,9 +234,7 @@ static double wall_area(const struct tw_dem *d, int k)
 }
 
 /* The walls in mask move toward the stress target: each by step times its relative stress
- * error (clamped to ±1), outward when it carries too much; not within half the stress
- * tolerance of it (a dead band: walls already within the tolerance do not keep stirring the
- * spheres). Returns the largest error. */
+ * error (clamped to ±1), outward when it carries too much. Returns the largest error. */
 static double servo_walls(struct tw_dem *d, unsigned mask, double target, double step)
 {
 	double worst = 0;
@@ -249,8 +247,6 @@ static double servo_walls(struct tw_dem *d, unsigned mask, double target, double
 		e = (d->wall_force[k] / wall_area(d, k) - target) / target;
 		e = e > 1 ? 1 : e < -1 ? -1 : e;
 		worst = fabs(e) > worst ? fabs(e) : worst;
-		if (fabs(e) < PACK_REST_STRESS / 2)
-			continue;
 		if (k & 1)
 			d->hi[k >> 1] += step * e;
 		else
@@ -838,7 +834,7 @@ static void cache_key(const struct tw_cfg *c, double L, double W, double H, char
 {
 	size_t len =
 	    (size_t)snprintf(key, n,
-			     "v8;L=%.6g;W=%.6g;H=%.6g;cut=%.6g;fines=%.6g;n0=%.6g;"
+			     "v9;L=%.6g;W=%.6g;H=%.6g;cut=%.6g;fines=%.6g;n0=%.6g;"
 			     "kn_ks=%.6g;mu=%.6g;wall=%.6g;comp=%.6g;lid=%.6g;rho=%.6g;"
 			     "damp=%.6g;seed=%llu;Egen=%.6g;sieves=",
 			     L, W, H, c->size_cut, tw_fines_size(c), PACK_FIRST_GUESS, c->kn_ks,
