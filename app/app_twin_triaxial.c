@@ -65,6 +65,7 @@ static json_t *test_json(const struct tc_triaxial_test *t)
 	json_object_set_new(e, "inertial_max", num(t->inertial_max));
 	json_object_set_new(e, "max_strain", num(t->max_strain));
 	json_object_set_new(e, "porosity", num(t->porosity));
+	json_object_set_new(e, "porosity_interior", num(t->porosity_interior));
 	json_object_set_new(e, "particles", json_integer(t->particles));
 	json_object_set_new(e, "bonds", json_integer(t->bonds));
 	json_object_set_new(e, "bonds_intact", json_integer(t->bonds_intact));
