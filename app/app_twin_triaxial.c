@@ -67,6 +67,8 @@ static json_t *test_json(const struct tc_triaxial_test *t)
 	json_object_set_new(e, "porosity", num(t->porosity));
 	json_object_set_new(e, "particles", json_integer(t->particles));
 	json_object_set_new(e, "wall_s", json_real(t->wall_s));
+	json_object_set_new(e, "consolidate_s", json_real(t->consolidate_s));
+	json_object_set_new(e, "shear_s", json_real(t->shear_s));
 	json_object_set_new(e, "curve", curve_json(t));
 	return e;
 }

@@ -203,6 +203,8 @@ struct tc_triaxial_test {
 	double porosity;
 	int particles;
 	double wall_s;
+	double consolidate_s, shear_s; /* the wall time of each (0: a kept consolidation) */
+	int reused;		/* the consolidated sample was kept from an earlier run */
 	int npoints;
 	double strain[TC_TRIAX_POINTS], deviator_kPa[TC_TRIAX_POINTS];
 	double volumetric[TC_TRIAX_POINTS]; /* volumetric strain, compression positive */

@@ -18,6 +18,7 @@
 
 #include <gsl/gsl_fit.h>
 #include <gsl/gsl_rng.h>
+#include <pthread.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -61,35 +62,48 @@ static double servo(struct tw_dem *d, double s3, double step, double *integ)
 	return worst;
 }
 
-#define MAX_SHEAR_STEPS 100000
+#define MAX_SHEAR_STEPS 1000000
 #define RECORD_EVERY	10
 #define MAX_RECORDS	(MAX_SHEAR_STEPS / RECORD_EVERY)
-#define SLOW_STEP	2.5e-7 /* axial strain a step up to SLOW_UNTIL */
-#define FAST_STEP	1e-6   /* ... and beyond, after a smooth change over as much strain again */
-#define SLOW_UNTIL	2e-3
+/* The platen's speed is set by the inertial number it gives at σ3 (the lowest mean stress of
+ * the shear, where I is largest): I_FAST on the fast stage, a quarter of that speed on the
+ * slow one. A speed fixed per step instead gave I 9.0e-4 at 27.6 kPa and 4.8e-4 at 103.4 kPa
+ * at a contact modulus of 300 MPa, and would give 1.5e-3 (not quasi-static) at 2.75 times that
+ * modulus, the time step falling as 1/√E: a calibration moves the modulus. */
+#define I_FAST		8e-4
+#define SLOW_FRACTION	0.25
+#define SLOW_UNTIL	2e-3 /* the slow stage up to here, then a smooth change over as much */
 #define START_STEPS	400  /* the platen speeds up from rest over these steps */
-#define END_STRAIN	0.08 /* the shear stops here */
+#define END_STRAIN	0.08 /* the shear stops here at the latest ... */
+#define MIN_STRAIN	0.05 /* ... and, past this, as soon as the peak is passed: */
+#define PAST_PEAK_DROP	0.05 /* the smoothed curve 5 % below its peak, */
+#define PAST_PEAK_STRAIN 0.02 /* or no new peak over 2 % of strain */
 #define UR_AT		1e-3 /* the unload-reload cycle starts at this axial strain ... */
 #define UR_AMP		1e-4 /* ... and backs off this much */
 #define UR_TURN		100  /* steps over which the platen reverses, linearly */
-#define UR_POINTS	2000 /* room for the reload branch: (UR_AMP / SLOW_STEP + UR_TURN) × 4 */
+#define UR_POINTS	20000 /* room for the reload branch (UR_AMP / slow step + UR_TURN) */
 #define ELASTIC_UPTO	0.3  /* the elastic stage: the curve up to this fraction of the peak */
+
+/* The platen's two speeds, axial strain a step. */
+struct platen {
+	double slow, fast;
+};
 
 /* The platen's axial strain a step on the monotonic path. Moved at the fast rate from the
  * start, the platen sends a stress wave through the sample: the deviator jumps by tens of kPa
  * within 10⁻⁴ of strain, an inertial transient that an E50 at the lowest confinement was read
  * from (568 MPa against ~100 at the others). Slow, and started from rest, the sample stays in
  * equilibrium over the range E50 is read in. */
-static double platen_step(int it, double strain)
+static double platen_step(const struct platen *pl, int it, double strain)
 {
-	double v = SLOW_STEP;
+	double v = pl->slow;
 
 	if (strain > 2 * SLOW_UNTIL)
-		v = FAST_STEP;
+		v = pl->fast;
 	else if (strain > SLOW_UNTIL) {
 		double u = (strain - SLOW_UNTIL) / SLOW_UNTIL;
 
-		v = SLOW_STEP + (FAST_STEP - SLOW_STEP) * u * u * (3 - 2 * u);
+		v = pl->slow + (pl->fast - pl->slow) * u * u * (3 - 2 * u);
 	}
 	if (it < START_STEPS)
 		v *= (double)(it + 1) / START_STEPS;
@@ -101,6 +115,7 @@ static double platen_step(int it, double strain)
 struct ur_cycle {
 	int phase, k;
 	double e0, emin, qmin, last;
+	double speed; /* the platen's slow speed, strain a step */
 	/* the reload branch, every step, for its least-squares slope */
 	int n;
 	double e[UR_POINTS], q[UR_POINTS];
@@ -110,11 +125,11 @@ struct ur_cycle {
 /* The platen's strain a step while the cycle runs (positive: down), and the cycle's next phase. */
 static double ur_step(struct ur_cycle *u, double strain)
 {
-	double v = SLOW_STEP;
+	double v = u->speed;
 
 	switch (u->phase) {
 	case 1:
-		v = SLOW_STEP * (1 - 2.0 * u->k / UR_TURN);
+		v = u->speed * (1 - 2.0 * u->k / UR_TURN);
 		if (++u->k >= UR_TURN)
 			u->phase = 2;
 		return v;
@@ -123,14 +138,14 @@ static double ur_step(struct ur_cycle *u, double strain)
 			u->phase = 3;
 			u->k = 0;
 		}
-		return -SLOW_STEP;
+		return -u->speed;
 	case 3:
-		v = -SLOW_STEP * (1 - 2.0 * u->k / UR_TURN);
+		v = -u->speed * (1 - 2.0 * u->k / UR_TURN);
 		if (++u->k >= UR_TURN)
 			u->phase = 4;
 		return v;
 	default:
-		return SLOW_STEP;
+		return u->speed;
 	}
 }
 
@@ -288,17 +303,19 @@ static void servo_isotropic(struct tw_dem *d, double rmin, double s3)
 	}
 }
 
-/* The shear's records, before they are read into figures. */
+/* The shear's records, before they are read into figures; the running smoothed peak (the
+ * mean of the last SMOOTH_W records, as smoothed_peak reads it) for the stop past the peak. */
 struct shear_log {
 	int n;
 	double q[MAX_RECORDS], ea[MAX_RECORDS], ev[MAX_RECORDS];
 	double servo_max, servo_ss, servo_mean_max, servo_mean_ss, Imax, strain;
 	long servo_n;
+	double qsum, qbest, best_at;
 	struct ur_cycle ur;
 };
 
-/* Servo error of the side walls after the step: the largest relative one of a wall (into
- * *ss its squares), and of their mean (the sample's σ3) into *mean. */
+/* Side walls' servo error after the step: the largest relative one of a wall (into *ss its
+ * squares), and of their mean (the sample's σ3) into *mean. */
 static double side_error(const struct tw_dem *d, double s3, double *ss, double *mean)
 {
 	double worst = 0, sum = 0;
@@ -314,17 +331,54 @@ static double side_error(const struct tw_dem *d, double s3, double *ss, double *
 	return worst;
 }
 
-/* Friction on, the platen down to END_STRAIN with the cycle at UR_AT; records every
- * RECORD_EVERY steps of the monotonic path. */
+/* A record of the monotonic path; 1 when the shear may stop there: past min_strain and the
+ * peak passed (the smoothed curve PAST_PEAK_DROP below its peak, or no new peak over
+ * PAST_PEAK_STRAIN of strain). */
+static int record(struct shear_log *L, double q, double strain, double ev, double min_strain)
+{
+	double mean;
+
+	if (L->n >= MAX_RECORDS)
+		return 0;
+	L->q[L->n] = q;
+	L->ea[L->n] = strain;
+	L->ev[L->n] = ev;
+	L->qsum += q - (L->n >= SMOOTH_W ? L->q[L->n - SMOOTH_W] : 0);
+	L->n++;
+	if (L->n < SMOOTH_W)
+		return 0;
+	mean = L->qsum / SMOOTH_W;
+	if (mean > L->qbest) {
+		L->qbest = mean;
+		L->best_at = strain;
+	}
+	return strain >= min_strain && L->qbest > 0 &&
+	       (mean < (1 - PAST_PEAK_DROP) * L->qbest || strain - L->best_at >= PAST_PEAK_STRAIN);
+}
+
+/* The platen's speeds for this sample: I_FAST at σ3 on the fast stage. */
+static struct platen platen_speeds(const struct tw_dem *d, double s3, double dmean, double rho)
+{
+	struct platen pl;
+
+	pl.fast = I_FAST * d->dt / (dmean * sqrt(rho / s3));
+	pl.slow = SLOW_FRACTION * pl.fast;
+	return pl;
+}
+
+/* Friction on, the platen down to end_strain (or past the peak beyond min_strain) with the
+ * cycle at UR_AT; records every RECORD_EVERY steps of the monotonic path. */
 static void shear(struct tw_dem *d, double s3, double dmean, double rho, double rmin,
-		  double end_strain, struct shear_log *L)
+		  double end_strain, double min_strain, struct shear_log *L)
 {
 	double H0 = d->hi[2] - d->lo[2], V0 = box_volume(d);
 	struct ur_cycle *u = &L->ur;
+	struct platen pl = platen_speeds(d, s3, dmean, rho);
 	double integ[4] = {0, 0, 0, 0};
 
 	u->phase = 0;
 	u->Eur = NAN;
+	u->speed = pl.slow;
 	for (int it = 0; it < MAX_SHEAR_STEPS; it++) {
 		double strain = (H0 - (d->hi[2] - d->lo[2])) / H0, s1, q, de, p, I;
 
@@ -334,7 +388,8 @@ static void shear(struct tw_dem *d, double s3, double dmean, double rho, double 
 			u->e0 = u->emin = u->last = strain;
 			u->n = 0;
 		}
-		de = u->phase >= 1 && u->phase <= 4 ? ur_step(u, strain) : platen_step(it, strain);
+		de = u->phase >= 1 && u->phase <= 4 ? ur_step(u, strain)
+						    : platen_step(&pl, it, strain);
 		servo(d, s3, 2e-4 * rmin, integ);
 		d->hi[2] -= de * H0;
 		tw_dem_step(d);
@@ -355,14 +410,10 @@ static void shear(struct tw_dem *d, double s3, double dmean, double rho, double 
 		I = fabs(de) / d->dt * dmean * sqrt(rho / (p > s3 ? p : s3));
 		if (I > L->Imax)
 			L->Imax = I;
-		if (it % RECORD_EVERY == 0 && L->n < MAX_RECORDS &&
-		    (u->phase == 0 || u->phase == 5)) {
-			L->q[L->n] = q;
-			L->ea[L->n] = strain;
-			L->ev[L->n] = (V0 - box_volume(d)) / V0;
-			L->n++;
-		}
 		L->strain = strain;
+		if (it % RECORD_EVERY == 0 && (u->phase == 0 || u->phase == 5) &&
+		    record(L, q, strain, (V0 - box_volume(d)) / V0, min_strain))
+			break;
 		if (strain > end_strain)
 			break;
 	}
@@ -408,33 +459,87 @@ static void read_figures(const struct shear_log *L, struct tc_triaxial_test *t)
 	keep_curve(L, t);
 }
 
-int tw_triaxial_test_sample(struct tw_dem *d, double density, double friction, double s3,
-			    double end_strain, struct tc_triaxial_test *t)
+/* The figures of a consolidated sample sheared: porosity, the shear, its records read. */
+static int shear_sample(struct tw_dem *d, double density, double friction, double s3,
+			double end_strain, double min_strain, struct tc_triaxial_test *t)
 {
 	struct shear_log *L = calloc(1, sizeof(*L));
-	double vs = 0, dmean = 0, rmin = INFINITY;
+	double vs = 0, dmean = 0, rmin = INFINITY, w0 = tc_wall_now();
 
 	if (!L)
-		return -ENOMEM;
-	for (int i = 0; i < d->n; i++)
-		rmin = d->r[i] < rmin ? d->r[i] : rmin;
-	servo_isotropic(d, rmin, s3);
+		return tc_err(-ENOMEM, "triaxial: out of memory for the shear's records");
 	for (int i = 0; i < d->n; i++) {
+		rmin = d->r[i] < rmin ? d->r[i] : rmin;
 		vs += 4.0 / 3 * M_PI * d->r[i] * d->r[i] * d->r[i];
 		dmean += 2 * d->r[i] / d->n;
 	}
 	t->porosity = 1 - vs / box_volume(d);
 	d->mu = friction;
-	shear(d, s3, dmean, density, rmin, end_strain, L);
+	shear(d, s3, dmean, density, rmin, end_strain, min_strain, L);
 	t->confining_kPa = s3 / 1e3;
 	t->particles = d->n;
 	read_figures(L, t);
+	t->shear_s = tc_wall_now() - w0;
 	free(L);
 	return 0;
 }
 
-static int one_test(const struct tw_cfg *c, double side, double s3, struct tc_triaxial_test *t,
-		    FILE *log)
+static double smallest_radius(const struct tw_dem *d)
+{
+	double rmin = INFINITY;
+
+	for (int i = 0; i < d->n; i++)
+		rmin = d->r[i] < rmin ? d->r[i] : rmin;
+	return rmin;
+}
+
+int tw_triaxial_test_sample(struct tw_dem *d, double density, double friction, double s3,
+			    double end_strain, struct tc_triaxial_test *t)
+{
+	servo_isotropic(d, smallest_radius(d), s3);
+	return shear_sample(d, density, friction, s3, end_strain, end_strain, t);
+}
+
+/* What shapes a consolidated sample: the sample's size and σ3, the gradation and its seed,
+ * and the contact law as it acts while the sample consolidates (frictionless: the friction,
+ * and what comes on with it at the shear, are not in it). */
+static int consolidation_key(const struct tw_cfg *c, double side, double s3, double *key)
+{
+	int n = 0;
+
+	key[n++] = side;
+	key[n++] = s3;
+	key[n++] = c->contact_modulus;
+	key[n++] = c->kn_ks;
+	key[n++] = c->damping;
+	key[n++] = c->dem_density;
+	key[n++] = (double)c->seed;
+	key[n++] = c->size_cut;
+	key[n++] = c->dmax;
+	key[n++] = c->nsieve;
+	for (int k = 0; k < c->nsieve; k++) {
+		key[n++] = c->sieve[k];
+		key[n++] = c->passing[k];
+	}
+	return n;
+}
+
+static void sample_clear(struct tw_triax_sample *s)
+{
+	free(s->x);
+	free(s->r);
+	memset(s, 0, sizeof(*s));
+}
+
+void tw_triax_cache_free(struct tw_triax_cache *cache)
+{
+	for (int i = 0; i < 3; i++)
+		sample_clear(&cache->s[i]);
+}
+
+/* The sample made and consolidated at s3, kept in s: positions, radii, the walls. */
+static int consolidate(const struct tw_cfg *c, double side, double s3, int threads,
+		       struct tw_triax_sample *s)
 {
 	struct tw_dem d;
 	double *rf = NULL, w0 = tc_wall_now();
@@ -443,7 +548,7 @@ static int one_test(const struct tw_cfg *c, double side, double s3, struct tc_tr
 	rc = tw_gradation_radii(c, 0.62 * side * side * side, c->seed + 11, &rf, &n);
 	if (rc < 0)
 		return rc;
-	rc = tw_dem_alloc(&d, n, c->threads);
+	rc = tw_dem_alloc(&d, n, threads);
 	if (rc < 0) {
 		free(rf);
 		return rc;
@@ -464,24 +569,92 @@ static int one_test(const struct tw_cfg *c, double side, double s3, struct tc_tr
 	d.g = 0;
 	d.skin = 0.2 * rf[n - 1];
 	grow_radii(&d, rf, c->dem_density);
-	rc = tw_triaxial_test_sample(&d, c->dem_density, c->friction, s3, END_STRAIN, t);
-	if (rc < 0)
+	servo_isotropic(&d, smallest_radius(&d), s3);
+	sample_clear(s);
+	s->x = malloc(3 * (size_t)n * sizeof(double));
+	s->r = malloc((size_t)n * sizeof(double));
+	if (!s->x || !s->r) {
+		sample_clear(s);
+		rc = tc_err(-ENOMEM, "triaxial: out of memory for the consolidated sample");
 		goto out;
+	}
+	s->n = n;
+	memcpy(s->x, d.x, 3 * (size_t)n * sizeof(double));
+	memcpy(s->r, d.r, (size_t)n * sizeof(double));
+	memcpy(s->lo, d.lo, sizeof(s->lo));
+	memcpy(s->hi, d.hi, sizeof(s->hi));
+	s->rmax = rf[n - 1];
+	s->nkey = consolidation_key(c, side, s3, s->key);
+	s->wall_s = tc_wall_now() - w0;
+out:
+	tw_dem_free(&d);
+	free(rf);
+	return rc;
+}
+
+/* A kernel on the consolidated sample s, at rest, with the contact law of c. Every test
+ * shears such a copy, a consolidation kept or one just made alike: the figures do not depend
+ * on whether the consolidation was reused. */
+static int restore(const struct tw_cfg *c, const struct tw_triax_sample *s, int threads,
+		   struct tw_dem *d)
+{
+	int rc = tw_dem_alloc(d, s->n, threads);
+
+	if (rc < 0)
+		return rc;
+	memcpy(d->x, s->x, 3 * (size_t)s->n * sizeof(double));
+	memcpy(d->r, s->r, (size_t)s->n * sizeof(double));
+	memcpy(d->lo, s->lo, sizeof(d->lo));
+	memcpy(d->hi, s->hi, sizeof(d->hi));
+	for (int k = 0; k < 6; k++)
+		d->wall_on[k] = 1;
+	d->E = c->contact_modulus;
+	d->kn_ks = c->kn_ks;
+	d->damp = c->damping;
+	d->mu = 0;
+	d->mu_wall = 0;
+	d->g = 0;
+	d->skin = 0.2 * s->rmax;
+	tw_dem_masses(d, c->dem_density, 1);
+	rc = tw_dem_neighbours(d);
+	if (rc < 0)
+		tw_dem_free(d);
+	return rc;
+}
+
+static int one_test(const struct tw_cfg *c, double side, double s3, int threads,
+		    struct tw_triax_sample *s, struct tc_triaxial_test *t, FILE *log)
+{
+	double key[TW_TRIAX_KEYS], w0 = tc_wall_now();
+	int nkey = consolidation_key(c, side, s3, key), rc;
+	struct tw_dem d;
+
+	t->reused = s->n > 0 && s->nkey == nkey && memcmp(s->key, key, sizeof(double) * (size_t)nkey) == 0;
+	if (!t->reused) {
+		rc = consolidate(c, side, s3, threads, s);
+		if (rc < 0)
+			return rc;
+	}
+	t->consolidate_s = t->reused ? 0 : s->wall_s;
+	rc = restore(c, s, threads, &d);
+	if (rc < 0)
+		return rc;
+	rc = shear_sample(&d, c->dem_density, c->friction, s3, END_STRAIN, MIN_STRAIN, t);
+	tw_dem_free(&d);
+	if (rc < 0)
+		return rc;
 	t->wall_s = tc_wall_now() - w0;
 	if (log)
 		fprintf(
 		    log,
 		    "tcrig: twin: triaxial at %.1f kPa: %d particles, porosity %.3f, peak "
 		    "deviator %.1f kPa at %.2f %%, elastic %.1f MPa, E50 %.1f MPa, Eur %.1f MPa, "
-		    "servo within %.2f %%, I <= %.1e, %.1f s\n",
-		    s3 / 1e3, n, t->porosity, t->peak_deviator_kPa, 100 * t->peak_strain,
+		    "servo within %.2f %%, I <= %.1e, to %.1f %% strain, %.1f s (consolidation "
+		    "%s)\n",
+		    s3 / 1e3, s->n, t->porosity, t->peak_deviator_kPa, 100 * t->peak_strain,
 		    t->elastic_MPa, t->E50_MPa, t->Eur_MPa, 100 * t->servo_max, t->inertial_max,
-		    t->wall_s);
-	rc = n;
-out:
-	tw_dem_free(&d);
-	free(rf);
-	return rc;
+		    100 * t->max_strain, t->wall_s, t->reused ? "reused" : "made");
+	return s->n;
 }
 
 int tc_mohr_coulomb_fit(const double *s3, const double *q, int n, double *phi_deg, double *c_Pa,
@@ -517,28 +690,73 @@ static double median3(double a, double b, double c)
 	return a > b ? (b > c ? b : (a > c ? c : a)) : (a > c ? a : (b > c ? c : b));
 }
 
-int tc_twin_triaxial(const struct tc_config *rig, const struct tc_twin_opts *o,
+/* One of the three tests, on a thread of its own. */
+struct triax_job {
+	const struct tw_cfg *c;
+	double side, s3;
+	int threads;
+	struct tw_triax_sample *s;
+	struct tc_triaxial_test *t;
+	FILE *log;
+	int rc;
+	char err[512];
+};
+
+static void *triax_job_run(void *arg)
+{
+	struct triax_job *j = arg;
+
+	j->rc = one_test(j->c, j->side, j->s3, j->threads, j->s, j->t, j->log);
+	if (j->rc < 0)
+		tc_strlcpy(j->err, tc_err_msg(), sizeof(j->err));
+	return NULL;
+}
+
+/* The three tests: on three threads at once when the twin has two (each test's kernel on one
+ * thread: the samples are too small for the kernel's own split), else one after the other
+ * on the kernel's threads. */
+static int run_three(const struct tw_cfg *c, struct tw_triax_cache *cache,
 		     struct tc_triaxial_result *res, FILE *log)
 {
 	static const double s3[3] = {27.6e3, 68.9e3, 103.4e3};
-	struct tw_cfg c;
-	double w0 = tc_wall_now(), x[3], q[3], cPa;
-	int rc = tw_cfg_load(&c, rig, o);
+	struct triax_job j[3];
+	pthread_t th[3];
+	int started[3] = {0, 0, 0}, parallel = c->threads > 1;
 
-	memset(res, 0, sizeof(*res));
-	if (rc < 0)
-		return rc;
-	res->n = 3;
-	res->lab_E_MPa = rig->gravel.E_MPa;
-	res->lab_friction_deg = rig->gravel.friction_deg;
-	res->lab_cohesion_kPa = rig->gravel.cohesion_kPa;
 	for (int i = 0; i < 3; i++) {
 		/* a cube four of the largest particles wide */
-		rc = one_test(&c, 4 * c.dmax, s3[i], &res->t[i], log);
-		if (rc < 0)
-			return rc;
-		res->particles = rc;
-		x[i] = s3[i];
+		j[i] = (struct triax_job){c, 4 * c->dmax, s3[i], parallel ? 1 : c->threads,
+					  &cache->s[i], &res->t[i], log, 0, ""};
+		if (parallel && pthread_create(&th[i], NULL, triax_job_run, &j[i]) == 0)
+			started[i] = 1;
+		else
+			triax_job_run(&j[i]);
+	}
+	for (int i = 0; i < 3; i++)
+		if (started[i])
+			pthread_join(th[i], NULL);
+	for (int i = 0; i < 3; i++)
+		if (j[i].rc < 0)
+			return tc_err(j[i].rc, "%s", j[i].err);
+	res->particles = j[0].rc;
+	return 0;
+}
+
+int tw_triaxial_run(const struct tw_cfg *c, struct tw_triax_cache *cache,
+		    struct tc_triaxial_result *res, FILE *log)
+{
+	struct tw_triax_cache own;
+	double w0 = tc_wall_now(), x[3], q[3], cPa;
+	int rc;
+
+	memset(&own, 0, sizeof(own));
+	res->n = 3;
+	rc = run_three(c, cache ? cache : &own, res, log);
+	tw_triax_cache_free(&own);
+	if (rc < 0)
+		return rc;
+	for (int i = 0; i < 3; i++) {
+		x[i] = res->t[i].confining_kPa * 1e3;
 		q[i] = res->t[i].peak_deviator_kPa * 1e3;
 	}
 	/* the median: the lowest confinement's secant is the noisiest */
@@ -552,4 +770,19 @@ int tc_twin_triaxial(const struct tc_config *rig, const struct tc_twin_opts *o,
 	res->fit_rms_kPa /= 1e3;
 	res->wall_s = tc_wall_now() - w0;
 	return 0;
+}
+
+int tc_twin_triaxial(const struct tc_config *rig, const struct tc_twin_opts *o,
+		     struct tc_triaxial_result *res, FILE *log)
+{
+	struct tw_cfg c;
+	int rc = tw_cfg_load(&c, rig, o);
+
+	memset(res, 0, sizeof(*res));
+	if (rc < 0)
+		return rc;
+	res->lab_E_MPa = rig->gravel.E_MPa;
+	res->lab_friction_deg = rig->gravel.friction_deg;
+	res->lab_cohesion_kPa = rig->gravel.cohesion_kPa;
+	return tw_triaxial_run(&c, NULL, res, log);
 }

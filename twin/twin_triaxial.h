@@ -14,4 +14,26 @@
 int tw_triaxial_test_sample(struct tw_dem *d, double density, double friction, double s3,
 			    double end_strain, struct tc_triaxial_test *t);
 
+/* The consolidated sample of one confining stress, kept between runs that do not change what
+ * shapes it (the key: the sample's size, σ3, gradation, seed, contact modulus, kn/ks, damping,
+ * density): a calibration of the friction consolidates once. */
+#define TW_TRIAX_KEYS (10 + 2 * TW_MAX_SIEVES)
+struct tw_triax_sample {
+	int nkey;
+	double key[TW_TRIAX_KEYS];
+	int n;
+	double *x, *r; /* 3 n, n: as the kernel left them */
+	double lo[3], hi[3], rmax;
+	double wall_s; /* what the consolidation took */
+};
+struct tw_triax_cache {
+	struct tw_triax_sample s[3];
+};
+void tw_triax_cache_free(struct tw_triax_cache *cache);
+
+/* The three tests of tcrig twin --triaxial on the material of c (res's lab figures left as
+ * they are), with the consolidated samples of cache where they fit (NULL: none kept). */
+int tw_triaxial_run(const struct tw_cfg *c, struct tw_triax_cache *cache,
+		    struct tc_triaxial_result *res, FILE *log);
+
 #endif
