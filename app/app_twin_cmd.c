@@ -22,6 +22,7 @@ static void usage(FILE *f)
 		   "                  [--set dem.contact_modulus_MPa=V ...]\n"
 		   "       tcrig twin --calibrate [-c twin.conf] [--gravel G]\n"
 		   "       tcrig twin --triaxial [--json] [--size-cut MM] [--report FILE.html [--force]]\n"
+		   "       tcrig twin --calibrate-dem [-c twin.conf] [--json] [--force]\n"
 		   "       tcrig twin --fit-alpha [--mixture M]\n"
 		   "       tcrig twin --effects-list\n\n"
 		   "Runs the twin along the test program (the setpoint as the air) and prints α of\n"
@@ -37,7 +38,11 @@ static void usage(FILE *f)
 		   "                  per test the curve, elastic-stage slope, E50, peak, Eur;\n"
 		   "                  the Mohr-Coulomb envelope of the peaks (docs/twin-triaxial.md)\n"
 		   "  --report FILE   with --triaxial: an HTML page with the curves plotted\n"
-		   "  --force         replace an existing --report file\n"
+		   "  --calibrate-dem fit twin.dem_calibration.params to the gravel material's\n"
+		   "                  triaxial figures (E, phi, c) and write them to twin.conf's\n"
+		   "                  dem calibrated block (docs/twin-triaxial.md); exit 1, nothing\n"
+		   "                  written, when a target is not met\n"
+		   "  --force         replace an existing --report file, or a dem calibrated block\n"
 		   "  --fit-alpha     fit alpha_T to the mixture's free rows and write them to its\n"
 		   "                  material file (material.twin.alpha_T)\n");
 }
@@ -45,7 +50,7 @@ static void usage(FILE *f)
 struct twin_args {
 	const char *rig, *mixture, *vtk, *report;
 	double final_C;
-	int json, calibrate, triaxial, list, fit_alpha, force;
+	int json, calibrate, calibrate_dem, triaxial, list, fit_alpha, force;
 	struct tc_twin_opts o;
 };
 
@@ -61,6 +66,7 @@ static int parse_args(int argc, char **argv, struct twin_args *a)
 		{"effects-list", no_argument, NULL, 'L'},  {"quiet", no_argument, NULL, 'q'},
 		{"fit-alpha", no_argument, NULL, 'A'},	   {"set", required_argument, NULL, 'S'},
 		{"report", required_argument, NULL, 'R'},  {"force", no_argument, NULL, 'F'},
+		{"calibrate-dem", no_argument, NULL, 'D'},
 		{"help", no_argument, NULL, 'h'},	   {NULL, 0, NULL, 0}};
 	int c;
 	char *end;
@@ -112,6 +118,9 @@ static int parse_args(int argc, char **argv, struct twin_args *a)
 			break;
 		case 'K':
 			a->calibrate = 1;
+			break;
+		case 'D':
+			a->calibrate_dem = 1;
 			break;
 		case 'R':
 			a->report = optarg;
@@ -497,6 +506,18 @@ static int cmd_fit_alpha(const struct tc_config *cfg, const char *mixture)
 	return 0;
 }
 
+/* 0, 1 when the targets are not met (nothing written), or an error */
+static int cmd_calibrate_dem(const struct tc_config *cfg, struct twin_args *a)
+{
+	char path[TC_PATH_LEN * 2];
+
+	if (a->o.config)
+		snprintf(path, sizeof(path), "%s", a->o.config);
+	else
+		snprintf(path, sizeof(path), "%s/twin.conf", cfg->dir);
+	return tc_twin_calibrate_dem_cmd(cfg, &a->o, path, a->json, a->force);
+}
+
 static int cmd_triaxial(const struct tc_config *cfg, struct twin_args *a)
 {
 	struct tc_triaxial_result *r = malloc(sizeof(*r));
@@ -551,6 +572,8 @@ int tc_cmd_twin(int argc, char **argv)
 		rc = cmd_fit_alpha(&cfg, a.mixture);
 	else if (rc >= 0 && a.calibrate)
 		rc = cmd_calibrate(&cfg, &a);
+	else if (rc >= 0 && a.calibrate_dem)
+		rc = cmd_calibrate_dem(&cfg, &a);
 	else if (rc >= 0 && a.triaxial)
 		rc = cmd_triaxial(&cfg, &a);
 	else if (rc >= 0) {
@@ -583,5 +606,5 @@ int tc_cmd_twin(int argc, char **argv)
 		fprintf(stderr, "tcrig: %s\n", tc_err_msg());
 		return 2;
 	}
-	return 0;
+	return a.calibrate_dem && rc > 0 ? 1 : 0; /* --calibrate-dem: a target not met */
 }

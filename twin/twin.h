@@ -225,6 +225,48 @@ struct tc_triaxial_result {
 int tc_twin_triaxial(const struct tc_config *rig, const struct tc_twin_opts *o,
 		     struct tc_triaxial_result *res, FILE *log);
 
+/* `tcrig twin --calibrate-dem` (twin_dem_calib.c): the DEM's micro-parameters named in
+ * twin.dem_calibration fitted to the gravel material's triaxial figures. */
+#define TW_DEM_TARGETS 3 /* E_MPa (elastic-stage slope), friction_deg, cohesion_kPa */
+#define TC_DEM_CALIB_MAX_EVALS 200
+struct tc_dem_calib_eval {
+	double value[4];
+	double figure[TW_DEM_TARGETS];
+	double wall_s;
+	int reused; /* the consolidated samples were kept from an earlier evaluation */
+};
+struct tc_dem_calib_result {
+	int nparam, ntarget;
+	char name[3][48];
+	double value[3], start[3], lo[3], hi[3];
+	int target[TW_DEM_TARGETS]; /* which figure each target is */
+	char target_name[TW_DEM_TARGETS][24];
+	double target_value[TW_DEM_TARGETS], tolerance[TW_DEM_TARGETS]; /* absolute */
+	double lab[TW_DEM_TARGETS];    /* the material file's three figures */
+	double figure[TW_DEM_TARGETS]; /* at the fitted values */
+	int met;
+	char missed[512]; /* the targets not met, with the figures */
+	char fixed[320];  /* the DEM's micro-parameters the fit leaves as they are */
+	const char *stopped;
+	struct tc_triaxial_result triax; /* the test at the fitted values */
+	int nevals;
+	struct tc_dem_calib_eval eval[TC_DEM_CALIB_MAX_EVALS];
+	int evaluations; /* triaxial runs, the last one at the fitted values */
+	char material[64];
+	double wall_s;
+};
+int tc_twin_calibrate_dem(const struct tc_config *rig, const struct tc_twin_opts *o,
+			  struct tc_dem_calib_result *res, FILE *log);
+/* What target k is, and its unit. */
+const char *tc_dem_target_what(int k, const char **unit);
+/* Before the fit: twin.conf has the dem calibrated block's markers, a block with values in it
+ * only with force, and may be written. */
+int tc_twin_dem_calibration_check(const char *twin_conf, int force);
+/* Writes the fitted values into twin.conf's dem calibrated block: a block that holds values
+ * already only with force. */
+int tc_twin_dem_calibration_write(const char *twin_conf, const struct tc_dem_calib_result *res,
+				  int force);
+
 /* The Mohr–Coulomb envelope of n peaks (σ3, q = σ1 − σ3 in Pa): the least-squares line
  * σ1 = N σ3 + b (gsl_fit_linear), whose points are the Mohr circles tangent to τ = c + σ tan φ:
  * sin φ = (N − 1)/(N + 1), c = b / (2 √N). rms: the line's residual in σ1 (Pa). 0, -EINVAL for

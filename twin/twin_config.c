@@ -289,12 +289,51 @@ int tw_cfg_param(struct tw_cfg *c, const char *name, double **addr, double *scal
 	return 0;
 }
 
+/* A calibrated block's values (names with the dot as an underscore) into c: "calibrated"
+ * (--calibrate's) or "dem_calibrated" (--calibrate-dem's). */
+static int apply_calibrated(const struct tc_cfg_ctx *cx, const config_setting_t *tw,
+			    const char *block, struct tw_cfg *c)
+{
+	const config_setting_t *cal;
+	char where[512];
+	int rc;
+
+	cal = group(cx, tw, block, &rc);
+	TRY(rc);
+	if (!cal)
+		return 0;
+	for (int i = 0; i < config_setting_length(cal); i++) {
+		const config_setting_t *s = config_setting_get_elem(cal, (unsigned)i);
+		const char *nm = config_setting_name(s);
+		const struct tw_param_entry *e;
+		char name[64];
+		double *a, v;
+		char *dot;
+
+		tc_strlcpy(name, nm, sizeof(name));
+		dot = strchr(name, '_');
+		if (dot)
+			*dot = '.';
+		if (param_entry(name, &e) < 0)
+			return tc_err_prefix(-EINVAL, "%s",
+					     tc_cfg_where(cx, s, where, sizeof(where)));
+		TRY(tc_cfg_number(cx, cal, nm, 1, 0, e->lo, e->hi, "", &v));
+		a = (double *)((char *)c + e->off);
+		if (e->own_model && c->ncal_own < (int)TC_ARRAY_SIZE(c->cal_own_off)) {
+			c->cal_own_off[c->ncal_own] = e->off;
+			c->cal_own_was[c->ncal_own++] = *a;
+		}
+		*a = v * e->scale;
+	}
+	return 0;
+}
+
 static int parse_calibration(const struct tc_cfg_ctx *cx, const config_setting_t *tw,
 			     struct tw_cfg *c)
 {
 	static const char *const known[] = {"params", "gravel", NULL};
 	int rc;
-	const config_setting_t *g = group(cx, tw, "calibration", &rc), *cal;
+	const config_setting_t *g = group(cx, tw, "calibration", &rc);
 	char where[512];
 
 	TRY(rc);
@@ -325,34 +364,86 @@ static int parse_calibration(const struct tc_cfg_ctx *cx, const config_setting_t
 			}
 		}
 	}
-	/* calibrated values: names with the dot as an underscore */
-	cal = group(cx, tw, "calibrated", &rc);
-	TRY(rc);
-	if (!cal)
-		return 0;
-	for (int i = 0; i < config_setting_length(cal); i++) {
-		const config_setting_t *s = config_setting_get_elem(cal, (unsigned)i);
-		const char *nm = config_setting_name(s);
-		const struct tw_param_entry *e;
-		char name[64];
-		double *a, v;
-		char *dot;
+	return apply_calibrated(cx, tw, "calibrated", c);
+}
 
-		tc_strlcpy(name, nm, sizeof(name));
-		dot = strchr(name, '_');
-		if (dot)
-			*dot = '.';
-		if (param_entry(name, &e) < 0)
-			return tc_err_prefix(-EINVAL, "%s",
-					     tc_cfg_where(cx, s, where, sizeof(where)));
-		TRY(tc_cfg_number(cx, cal, nm, 1, 0, e->lo, e->hi, "", &v));
-		a = (double *)((char *)c + e->off);
-		if (e->own_model && c->ncal_own < (int)TC_ARRAY_SIZE(c->cal_own_off)) {
-			c->cal_own_off[c->ncal_own] = e->off;
-			c->cal_own_was[c->ncal_own++] = *a;
+/* twin.dem_calibration: the DEM's parameters `tcrig twin --calibrate-dem` fits (at most three,
+ * tw_params' names), the material's figures it fits them to (targets: "E_MPa",
+ * "friction_deg", "cohesion_kPa"; default all three) and their tolerances, and how many
+ * triaxial runs it may take. */
+static int parse_dem_calibration(const struct tc_cfg_ctx *cx, const config_setting_t *tw,
+				 struct tw_cfg *c)
+{
+	static const char *const known[] = {"params", "targets", "E_tolerance_pct",
+					    "friction_tolerance_deg", "cohesion_tolerance_pct",
+					    "max_evaluations", NULL};
+	static const char *const targets[] = {"E_MPa", "friction_deg", "cohesion_kPa"};
+	const config_setting_t *g, *l;
+	char where[512];
+	double v;
+	int rc;
+
+	c->ndcal = 0;
+	for (int k = 0; k < 3; k++)
+		c->dcal_target[k] = 1;
+	c->dcal_tol[0] = 0.10;
+	c->dcal_tol[1] = 1.5;
+	c->dcal_tol[2] = 0.15;
+	c->dcal_max_evals = 40;
+	g = group(cx, tw, "dem_calibration", &rc);
+	TRY(rc);
+	if (!g)
+		return 0;
+	TRY(tc_cfg_only(cx, g, known));
+	l = config_setting_get_member(g, "params");
+	if (l) {
+		int n = config_setting_length(l);
+
+		if (!config_setting_is_array(l) || n > 3)
+			return tc_err(-EINVAL, "%s: expected at most three parameter names",
+				      tc_cfg_where(cx, l, where, sizeof(where)));
+		for (int i = 0; i < n; i++) {
+			const char *s = config_setting_get_string_elem(l, i);
+			double *a, sc, lo, hi;
+
+			if (!s || tw_cfg_param(c, s, &a, &sc, &lo, &hi) < 0)
+				return tc_err_prefix(-EINVAL, "%s",
+						     tc_cfg_where(cx, l, where, sizeof(where)));
+			tc_strlcpy(c->dcal[c->ndcal++], s, sizeof(c->dcal[0]));
 		}
-		*a = v * e->scale;
 	}
+	l = config_setting_get_member(g, "targets");
+	if (l) {
+		int n = config_setting_length(l);
+
+		if (!config_setting_is_array(l) || n < 1 || n > 3)
+			return tc_err(-EINVAL, "%s: expected one to three of \"E_MPa\", "
+					       "\"friction_deg\", \"cohesion_kPa\"",
+				      tc_cfg_where(cx, l, where, sizeof(where)));
+		for (int k = 0; k < 3; k++)
+			c->dcal_target[k] = 0;
+		for (int i = 0; i < n; i++) {
+			const char *s = config_setting_get_string_elem(l, i);
+			int k = 0;
+
+			while (k < 3 && (!s || strcmp(s, targets[k]) != 0))
+				k++;
+			if (k == 3)
+				return tc_err(-EINVAL,
+					      "%s: no target \"%s\" (known: E_MPa, friction_deg, "
+					      "cohesion_kPa)",
+					      tc_cfg_where(cx, l, where, sizeof(where)), s ? s : "");
+			c->dcal_target[k] = 1;
+		}
+	}
+	TRY(tc_cfg_number(cx, g, "E_tolerance_pct", 0, 10, 0.01, 100, "%", &v));
+	c->dcal_tol[0] = v / 100;
+	TRY(tc_cfg_number(cx, g, "friction_tolerance_deg", 0, 1.5, 0.01, 20, "°",
+			  &c->dcal_tol[1]));
+	TRY(tc_cfg_number(cx, g, "cohesion_tolerance_pct", 0, 15, 0.01, 100, "%", &v));
+	c->dcal_tol[2] = v / 100;
+	TRY(tc_cfg_number(cx, g, "max_evaluations", 0, 40, 2, 200, "", &v));
+	c->dcal_max_evals = (int)v;
 	return 0;
 }
 
@@ -526,7 +617,7 @@ int tw_cfg_load(struct tw_cfg *c, const struct tc_config *rig, const struct tc_t
 		"thermal",	"gravel_model", "mould",	"dem",
 		"interlayer",	"effects",	"calibration",	"calibrated",
 		"composite_zone_mm", "dem_tolerance", "dem_max_iterations", "dem_tangent",
-		"step_tolerance_ue", "mc_max_halvings", NULL};
+		"step_tolerance_ue", "mc_max_halvings", "dem_calibration", "dem_calibrated", NULL};
 	static const double beam[] = {260, 100, 50}, ref[] = {200, 20, 20};
 	struct tc_cfg_ctx cx;
 	config_t t;
@@ -617,6 +708,8 @@ int tw_cfg_load(struct tw_cfg *c, const struct tc_config *rig, const struct tc_t
 	c->g_t = rig->gravel.tension_cutoff_kPa * 1e3;
 	c->g_Ev_ratio = 1;
 	CHK(parse_calibration(&cx, tw, c));
+	CHK(parse_dem_calibration(&cx, tw, c));
+	CHK(apply_calibrated(&cx, tw, "dem_calibrated", c));
 #undef CHK
 out:
 	config_destroy(&t);

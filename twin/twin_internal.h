@@ -73,6 +73,12 @@ struct tw_cfg {
 	int enabled[TC_EFFECT_MAX];
 	int calibrate[TC_EFFECT_MAX]; /* effects.calibrate: the diagnosis fits them to a session */
 	double p[TC_EFFECT_MAX][TC_EFFECT_MAX_PARAMS];
+	/* the DEM's calibration on the triaxial test (twin.dem_calibration) */
+	int ndcal;
+	char dcal[3][48];
+	int dcal_target[3];  /* E_MPa, friction_deg, cohesion_kPa: a target (1) or a prediction */
+	double dcal_tol[3];  /* 0.10 (of E), 1.5 (°), 0.15 (of c) */
+	int dcal_max_evals;
 	/* calibration */
 	int ncal;
 	char cal[3][48];

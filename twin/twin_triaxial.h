@@ -36,4 +36,39 @@ void tw_triax_cache_free(struct tw_triax_cache *cache);
 int tw_triaxial_run(const struct tw_cfg *c, struct tw_triax_cache *cache,
 		    struct tc_triaxial_result *res, FILE *log);
 
+/* ---- the inverse method (twin_dem_calib.c): parameters fitted to targets --------------- */
+
+#define TW_FIT_MAX 4
+#define TW_FIT_MEMO 64
+struct tw_fit_param {
+	const char *name;
+	double lo, hi, start; /* bounds and the starting value */
+};
+struct tw_fit_target {
+	const char *name;
+	double value, tol; /* the target, and how far off it is met (the residual's unit) */
+};
+/* The model: the figures out[nt] at the parameters v[np]; 0 or a negative errno. */
+typedef int (*tw_fit_eval_fn)(void *ctx, const double *v, double *out);
+struct tw_fit {
+	int np, nt;
+	struct tw_fit_param p[TW_FIT_MAX];
+	struct tw_fit_target t[TW_FIT_MAX];
+	tw_fit_eval_fn eval;
+	void *ctx;
+	FILE *log;     /* each evaluation, a line (NULL: none) */
+	int max_evals; /* evaluations at most */
+	/* the result: the best point evaluated and its figures */
+	double v[TW_FIT_MAX], out[TW_FIT_MAX], worst; /* worst: the largest |misfit| / tol */
+	int met;				      /* every target within its tolerance */
+	int evals, iterations, done, out_of_evals, converged, rc;
+	double last_x[TW_FIT_MAX], last_out[TW_FIT_MAX]; /* the Jacobian's base */
+	int nmemo;					 /* the points evaluated */
+	double memo_x[TW_FIT_MEMO][TW_FIT_MAX], memo_out[TW_FIT_MEMO][TW_FIT_MAX];
+};
+/* Fits f->p to f->t by nonlinear least squares (gsl_multifit_nlinear) on the residuals
+ * (model − target) / tol, stopping when an evaluation meets every target within half its
+ * tolerance. 0 (f->met says whether the best point meets them all), or the model's error. */
+int tw_fit_run(struct tw_fit *f);
+
 #endif
