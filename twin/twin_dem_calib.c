@@ -14,8 +14,10 @@
  * the packing's noise, which a step of GSL's default 1e-2 would differentiate). Least squares
  * rather than a root finder (gsl_multiroot) for the square case too: the targets are met
  * within tolerances, not exactly, the noisy figures have no exact root, and the same code
- * serves fewer parameters than targets. The fit stops when an evaluation meets every target
- * within half its tolerance, and otherwise keeps the best point it evaluated.
+ * serves fewer parameters than targets. The fit stops at the first evaluation that meets every
+ * target within its tolerance, and otherwise keeps the best point it evaluated; the values go
+ * into twin.conf with the digits that give the same doubles back, so that `tcrig twin
+ * --triaxial` reproduces that evaluation's figures exactly.
  */
 #include "twin_internal.h"
 #include "twin_triaxial.h"
@@ -126,8 +128,10 @@ static int evaluate(struct tw_fit *f, const gsl_vector *x, double *out)
 		f->worst = w;
 		memcpy(f->v, v, sizeof(v));
 		memcpy(f->out, out, sizeof(double) * (size_t)f->nt);
+		if (f->best)
+			f->best(f->ctx);
 	}
-	if (w <= 0.5)
+	if (w <= 1)
 		f->done = 1;
 	return 0;
 }
@@ -264,8 +268,15 @@ struct dem_eval {
 	const struct tw_cfg *base;
 	struct tc_dem_calib_result *res;
 	struct tw_triax_cache cache;
-	struct tc_triaxial_result *triax;
+	struct tc_triaxial_result *triax, *best; /* the last evaluation's test, the best's */
 };
+
+static void dem_eval_best(void *ctx)
+{
+	struct dem_eval *e = ctx;
+
+	*e->best = *e->triax;
+}
 
 static void triax_figures(const struct tc_triaxial_result *t, double fig[TW_DEM_TARGETS])
 {
@@ -401,7 +412,7 @@ static void missed(const struct tc_dem_calib_result *res, char *msg, size_t n)
 int tc_twin_calibrate_dem(const struct tc_config *rig, const struct tc_twin_opts *o,
 			  struct tc_dem_calib_result *res, FILE *log)
 {
-	struct tw_cfg c, fitted;
+	struct tw_cfg c;
 	struct dem_eval e;
 	struct tw_fit f;
 	double w0 = tc_wall_now();
@@ -418,8 +429,12 @@ int tc_twin_calibrate_dem(const struct tc_config *rig, const struct tc_twin_opts
 	e.base = &c;
 	e.res = res;
 	e.triax = calloc(1, sizeof(*e.triax));
-	if (!e.triax)
+	e.best = calloc(1, sizeof(*e.best));
+	if (!e.triax || !e.best) {
+		free(e.triax);
+		free(e.best);
 		return tc_err(-ENOMEM, "calibration: out of memory");
+	}
 	f.np = res->nparam;
 	f.nt = res->ntarget;
 	for (int i = 0; i < f.np; i++)
@@ -428,28 +443,21 @@ int tc_twin_calibrate_dem(const struct tc_config *rig, const struct tc_twin_opts
 		f.t[i] = (struct tw_fit_target){res->target_name[i], res->target_value[i],
 						res->tolerance[i]};
 	f.eval = dem_eval_run;
+	f.best = dem_eval_best;
 	f.ctx = &e;
 	f.log = log;
 	f.max_evals = c.dcal_max_evals;
 	rc = tw_fit_run(&f);
 	if (rc >= 0) {
-		/* the best point's whole test again (its consolidation kept): the predictions */
+		/* the best point evaluated: its test's figures and the predictions */
 		memcpy(res->value, f.v, sizeof(double) * (size_t)f.np);
-		rc = with_params(&c, res, res->value, &fitted);
-	}
-	if (rc >= 0)
-		rc = tw_triaxial_run(&fitted, &e.cache, e.triax, NULL);
-	if (rc >= 0) {
-		res->triax = *e.triax;
-		triax_figures(e.triax, res->figure);
-		res->met = 1;
-		for (int i = 0; i < res->ntarget; i++)
-			res->met &= fabs(res->figure[res->target[i]] - res->target_value[i]) <=
-				    res->tolerance[i];
+		res->triax = *e.best;
+		triax_figures(e.best, res->figure);
+		res->met = f.met;
 		missed(res, res->missed, sizeof(res->missed));
 	}
-	res->evaluations = f.evals + 1;
-	res->stopped = f.done ? "an evaluation met every target within half its tolerance"
+	res->evaluations = f.evals;
+	res->stopped = f.done ? "an evaluation met every target"
 		       : f.out_of_evals ? "out of evaluations (dem_calibration.max_evaluations)"
 		       : f.converged   ? "the fit converged"
 				       : "the fit made no more progress";
@@ -458,6 +466,7 @@ int tc_twin_calibrate_dem(const struct tc_config *rig, const struct tc_twin_opts
 		 rig->gravel.name);
 	tw_triax_cache_free(&e.cache);
 	free(e.triax);
+	free(e.best);
 	return rc;
 }
 
@@ -500,6 +509,19 @@ static char *read_whole(const char *path)
 	return text;
 }
 
+/* The fewest digits that read back as v, with a decimal point (libconfig: a float). */
+static const char *exact(double v, char *buf, size_t n)
+{
+	for (int prec = 6; prec <= 17; prec++) {
+		snprintf(buf, n, "%.*g", prec, v);
+		if (strtod(buf, NULL) == v)
+			break;
+	}
+	if (!strpbrk(buf, ".eEn"))
+		strncat(buf, ".0", n - strlen(buf) - 1);
+	return buf;
+}
+
 static double median_eur(const struct tc_triaxial_result *t)
 {
 	double a = t->t[0].Eur_MPa, b = t->t[1].Eur_MPa, c = t->t[2].Eur_MPa;
@@ -526,13 +548,13 @@ static void write_block(FILE *f, const struct tc_dem_calib_result *res)
 	fprintf(f, ";\n  # %d triaxial runs, %.0f s\n  dem_calibrated = {\n", res->evaluations,
 		res->wall_s);
 	for (int i = 0; i < res->nparam; i++) {
-		char name[64], *dot;
+		char name[64], num[32], *dot;
 
 		tc_strlcpy(name, res->name[i], sizeof(name));
 		dot = strchr(name, '.');
 		if (dot)
 			*dot = '_';
-		fprintf(f, "    %s = %.6g;\n", name, res->value[i]);
+		fprintf(f, "    %s = %s;\n", name, exact(res->value[i], num, sizeof(num)));
 	}
 	fprintf(f, "  };\n  # at these values, the triaxial test gives:\n");
 	for (int k = 0; k < TW_DEM_TARGETS; k++) {

@@ -55,6 +55,7 @@ struct tw_fit {
 	struct tw_fit_param p[TW_FIT_MAX];
 	struct tw_fit_target t[TW_FIT_MAX];
 	tw_fit_eval_fn eval;
+	void (*best)(void *ctx); /* called when the evaluation just made is the best so far */
 	void *ctx;
 	FILE *log;     /* each evaluation, a line (NULL: none) */
 	int max_evals; /* evaluations at most */
@@ -67,8 +68,8 @@ struct tw_fit {
 	double memo_x[TW_FIT_MEMO][TW_FIT_MAX], memo_out[TW_FIT_MEMO][TW_FIT_MAX];
 };
 /* Fits f->p to f->t by nonlinear least squares (gsl_multifit_nlinear) on the residuals
- * (model − target) / tol, stopping when an evaluation meets every target within half its
- * tolerance. 0 (f->met says whether the best point meets them all), or the model's error. */
+ * (model − target) / tol, stopping at the first evaluation that meets every target within
+ * its tolerance. 0 (f->met says whether the best point meets them all), or the model's error. */
 int tw_fit_run(struct tw_fit *f);
 
 #endif

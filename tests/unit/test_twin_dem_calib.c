@@ -143,7 +143,7 @@ static void a_known_solution_is_met_within_its_tolerances(void **state)
 	f.max_evals = 60;
 	assert_int_equal(tw_fit_run(&f), 0);
 	assert_true(f.met);
-	assert_true(f.worst <= 0.5);
+	assert_true(f.worst <= 1);
 	assert_true(fabs(f.v[0] - 3) < 0.02 && fabs(f.v[1] - 2) < 0.02);
 	assert_int_equal(calls, f.evals);
 }
