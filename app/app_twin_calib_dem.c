@@ -67,11 +67,11 @@ static json_t *result_json(const struct tc_dem_calib_result *r, const char *writ
 		for (int i = 0; i < r->nparam; i++)
 			json_array_append_new(v, json_real(r->eval[e].value[i]));
 		json_array_append_new(
-		    ev, json_pack("{s:o, s:o, s:o, s:o, s:f, s:b}", "values", v, "E_MPa",
+		    ev, json_pack("{s:o, s:o, s:o, s:o, s:f, s:o, s:b}", "values", v, "E_MPa",
 				  num(r->eval[e].figure[0]), "friction_deg",
 				  num(r->eval[e].figure[1]), "cohesion_kPa",
-				  num(r->eval[e].figure[2]), "wall_s", r->eval[e].wall_s,
-				  "consolidation_reused", r->eval[e].reused));
+				  num(r->eval[e].figure[2]), "wall_s", r->eval[e].wall_s, "cpu_s",
+				  num(r->eval[e].cpu_s), "consolidation_reused", r->eval[e].reused));
 	}
 	json_object_set_new(pred, "E50_MPa", num(r->triax.E_mean_MPa));
 	json_object_set_new(o, "params", p);

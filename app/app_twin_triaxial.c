@@ -69,6 +69,7 @@ static json_t *test_json(const struct tc_triaxial_test *t)
 	json_object_set_new(e, "wall_s", json_real(t->wall_s));
 	json_object_set_new(e, "consolidate_s", json_real(t->consolidate_s));
 	json_object_set_new(e, "shear_s", json_real(t->shear_s));
+	json_object_set_new(e, "cpu_s", num(t->cpu_s));
 	json_object_set_new(e, "curve", curve_json(t));
 	return e;
 }

@@ -204,6 +204,8 @@ struct tc_triaxial_test {
 	int particles;
 	double wall_s;
 	double consolidate_s, shear_s; /* the wall time of each (0: a kept consolidation) */
+	double cpu_s;		/* the test's CPU time (its thread's; the kernel's own threads
+				 * not counted) */
 	int reused;		/* the consolidated sample was kept from an earlier run */
 	int npoints;
 	double strain[TC_TRIAX_POINTS], deviator_kPa[TC_TRIAX_POINTS];
@@ -232,7 +234,7 @@ int tc_twin_triaxial(const struct tc_config *rig, const struct tc_twin_opts *o,
 struct tc_dem_calib_eval {
 	double value[4];
 	double figure[TW_DEM_TARGETS];
-	double wall_s;
+	double wall_s, cpu_s; /* cpu_s: the three tests' CPU time */
 	int reused; /* the consolidated samples were kept from an earlier evaluation */
 };
 struct tc_dem_calib_result {

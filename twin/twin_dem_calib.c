@@ -14,7 +14,9 @@
  * the packing's noise, which a step of GSL's default 1e-2 would differentiate). Least squares
  * rather than a root finder (gsl_multiroot) for the square case too: the targets are met
  * within tolerances, not exactly, the noisy figures have no exact root, and the same code
- * serves fewer parameters than targets. The fit stops at the first evaluation that meets every
+ * serves fewer parameters than targets. A fit that stops short (converged on the noise, or
+ * stalled) starts again from its best point with the Jacobian's step doubled, up to RESTARTS
+ * times. The fit stops at the first evaluation that meets every
  * target within its tolerance, and otherwise keeps the best point it evaluated; the values go
  * into twin.conf with the digits that give the same doubles back, so that `tcrig twin
  * --triaxial` reproduces that evaluation's figures exactly.
@@ -33,7 +35,8 @@
 
 /* ---- the fit, on any model of the parameters -------------------------------------------- */
 
-#define FD_STEP 0.1 /* the Jacobian's step in the mapped variable */
+#define FD_STEP 0.1 /* the Jacobian's first step in the mapped variable */
+#define RESTARTS 3  /* a fit that stops short starts again from its best point, its step doubled */
 
 /* v = lo + (hi − lo) / (1 + e^−x): monotone, never beyond the bounds (as twin_calib.c) */
 static double bounded(double x, double lo, double hi)
@@ -163,7 +166,7 @@ static int fit_f_base(const gsl_vector *x, void *data, gsl_vector *r)
 	return rc;
 }
 
-/* Forward differences at FD_STEP in each mapped variable, from r (the residuals at x). */
+/* Forward differences at f->fd_step in each mapped variable, from r (the residuals at x). */
 static int fit_df(const gsl_vector *x, void *data, gsl_matrix *J)
 {
 	struct tw_fit *f = data;
@@ -181,18 +184,40 @@ static int fit_df(const gsl_vector *x, void *data, gsl_matrix *J)
 		gsl_vector_set(r0, (size_t)i, (f->last_out[i] - f->t[i].value) / f->t[i].tol);
 	for (int j = 0; j < f->np && rc == GSL_SUCCESS; j++) {
 		gsl_vector_memcpy(xh, x);
-		gsl_vector_set(xh, (size_t)j, gsl_vector_get(x, (size_t)j) + FD_STEP);
+		gsl_vector_set(xh, (size_t)j, gsl_vector_get(x, (size_t)j) + f->fd_step);
 		rc = fit_f(xh, f, rh);
 		for (int i = 0; i < f->nt && rc == GSL_SUCCESS; i++)
 			gsl_matrix_set(J, (size_t)i, (size_t)j,
 				       (gsl_vector_get(rh, (size_t)i) -
 					gsl_vector_get(r0, (size_t)i)) /
-					   FD_STEP);
+					   f->fd_step);
 	}
 	gsl_vector_free(xh);
 	gsl_vector_free(r0);
 	gsl_vector_free(rh);
 	return rc;
+}
+
+/* One run of GSL's trust region from x, until a target is met, it converges or stalls, or the
+ * evaluations run out. */
+static void fit_from(struct tw_fit *f, gsl_multifit_nlinear_workspace *w,
+		     gsl_multifit_nlinear_fdf *fdf, gsl_vector *x)
+{
+	int info;
+
+	if (gsl_multifit_nlinear_init(x, fdf, w) != GSL_SUCCESS)
+		return;
+	while (!f->done && f->iterations < 4 * f->max_evals) {
+		int s = gsl_multifit_nlinear_iterate(w);
+
+		f->iterations++;
+		if (s != GSL_SUCCESS)
+			return; /* met, out of evaluations, no progress, or the model failed */
+		if (gsl_multifit_nlinear_test(1e-3, 1e-3, 1e-6, &info, w) == GSL_SUCCESS) {
+			f->converged = 1;
+			return;
+		}
+	}
 }
 
 int tw_fit_run(struct tw_fit *f)
@@ -211,6 +236,8 @@ int tw_fit_run(struct tw_fit *f)
 			      f->np, f->np == 1 ? "" : "s", f->nt, f->nt == 1 ? "" : "s", TW_FIT_MAX);
 	f->worst = INFINITY;
 	f->evals = f->done = f->out_of_evals = f->rc = f->iterations = f->nmemo = 0;
+	f->restarts = f->converged = 0;
+	f->fd_step = FD_STEP;
 	fdf.f = fit_f_base;
 	fdf.df = fit_df;
 	fdf.n = (size_t)f->nt;
@@ -226,20 +253,21 @@ int tw_fit_run(struct tw_fit *f)
 	}
 	for (int i = 0; i < f->np; i++)
 		gsl_vector_set(x, (size_t)i, unbounded(f->p[i].start, f->p[i].lo, f->p[i].hi));
-	if (gsl_multifit_nlinear_init(x, &fdf, w) == GSL_SUCCESS) {
-		int info;
-
-		while (!f->done && f->iterations < f->max_evals) {
-			int s = gsl_multifit_nlinear_iterate(w);
-
-			f->iterations++;
-			if (s != GSL_SUCCESS)
-				break; /* met, out of evaluations, no progress, or the model failed */
-			if (gsl_multifit_nlinear_test(1e-3, 1e-3, 1e-6, &info, w) == GSL_SUCCESS) {
-				f->converged = 1;
-				break;
-			}
-		}
+	fit_from(f, w, &fdf, x);
+	/* Stopped short (converged on the packing's noise, or stalled): again from the best point
+	 * with a coarser Jacobian, which sees the trend past the noise. */
+	while (!f->done && !f->out_of_evals && f->rc == 0 && isfinite(f->worst) &&
+	       f->restarts < RESTARTS) {
+		f->restarts++;
+		f->fd_step *= 2;
+		for (int i = 0; i < f->np; i++)
+			gsl_vector_set(x, (size_t)i, unbounded(f->v[i], f->p[i].lo, f->p[i].hi));
+		if (f->log)
+			fprintf(f->log,
+				"tcrig: twin: calibration: again from the best point (worst misfit "
+				"%.2f), the Jacobian's step doubled to %.2f\n",
+				f->worst, f->fd_step);
+		fit_from(f, w, &fdf, x);
 	}
 	gsl_vector_free(x);
 	gsl_multifit_nlinear_free(w);
@@ -322,6 +350,7 @@ static int dem_eval_run(void *ctx, const double *v, double *out)
 		memcpy(ev->value, v, sizeof(double) * (size_t)res->nparam);
 		memcpy(ev->figure, fig, sizeof(fig));
 		ev->wall_s = e->triax->wall_s;
+		ev->cpu_s = e->triax->t[0].cpu_s + e->triax->t[1].cpu_s + e->triax->t[2].cpu_s;
 		ev->reused = e->triax->t[0].reused;
 	}
 	return 0;
@@ -459,8 +488,9 @@ int tc_twin_calibrate_dem(const struct tc_config *rig, const struct tc_twin_opts
 	res->evaluations = f.evals;
 	res->stopped = f.done ? "an evaluation met every target"
 		       : f.out_of_evals ? "out of evaluations (dem_calibration.max_evaluations)"
-		       : f.converged   ? "the fit converged"
-				       : "the fit made no more progress";
+		       : f.restarts >= RESTARTS ? "the fit made no more progress after its restarts"
+		       : f.converged	       ? "the fit converged"
+					       : "the fit made no more progress";
 	res->wall_s = tc_wall_now() - w0;
 	snprintf(res->material, sizeof(res->material), "the gravel material \"%s\"",
 		 rig->gravel.name);

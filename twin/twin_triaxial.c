@@ -21,6 +21,7 @@
 #include <pthread.h>
 #include <stdlib.h>
 #include <string.h>
+#include <time.h>
 
 static double wall_stress(const struct tw_dem *d, int k)
 {
@@ -622,10 +623,19 @@ static int restore(const struct tw_cfg *c, const struct tw_triax_sample *s, int 
 	return rc;
 }
 
+/* This thread's CPU time, s: the figure a shared machine's load leaves alone. */
+static double thread_cpu_s(void)
+{
+	struct timespec ts;
+
+	return clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts) == 0 ? ts.tv_sec + 1e-9 * ts.tv_nsec
+								 : NAN;
+}
+
 static int one_test(const struct tw_cfg *c, double side, double s3, int threads,
 		    struct tw_triax_sample *s, struct tc_triaxial_test *t, FILE *log)
 {
-	double key[TW_TRIAX_KEYS], w0 = tc_wall_now();
+	double key[TW_TRIAX_KEYS], w0 = tc_wall_now(), c0 = thread_cpu_s();
 	int nkey = consolidation_key(c, side, s3, key), rc;
 	struct tw_dem d;
 
@@ -644,6 +654,7 @@ static int one_test(const struct tw_cfg *c, double side, double s3, int threads,
 	if (rc < 0)
 		return rc;
 	t->wall_s = tc_wall_now() - w0;
+	t->cpu_s = thread_cpu_s() - c0;
 	if (log)
 		fprintf(
 		    log,

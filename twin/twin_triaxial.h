@@ -63,6 +63,8 @@ struct tw_fit {
 	double v[TW_FIT_MAX], out[TW_FIT_MAX], worst; /* worst: the largest |misfit| / tol */
 	int met;				      /* every target within its tolerance */
 	int evals, iterations, done, out_of_evals, converged, rc;
+	int restarts;	/* from the best point, the Jacobian's step doubled */
+	double fd_step; /* the Jacobian's step in the mapped variables */
 	double last_x[TW_FIT_MAX], last_out[TW_FIT_MAX]; /* the Jacobian's base */
 	int nmemo;					 /* the points evaluated */
 	double memo_x[TW_FIT_MEMO][TW_FIT_MAX], memo_out[TW_FIT_MEMO][TW_FIT_MAX];
