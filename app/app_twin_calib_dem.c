@@ -44,9 +44,9 @@ static json_t *figures_json(const struct tc_dem_calib_result *r)
 		if (t) {
 			json_object_set_new(o, "tolerance", json_real(r->tolerance[i]));
 			json_object_set_new(o, "residual", num(r->figure[k] - r->target_value[i]));
-			json_object_set_new(o, "met", json_boolean(fabs(r->figure[k] -
-									 r->target_value[i]) <=
-								    r->tolerance[i]));
+			json_object_set_new(o, "met",
+					    json_boolean(fabs(r->figure[k] - r->target_value[i]) <=
+							 r->tolerance[i]));
 		}
 		json_array_append_new(a, o);
 	}
@@ -66,12 +66,13 @@ static json_t *result_json(const struct tc_dem_calib_result *r, const char *writ
 
 		for (int i = 0; i < r->nparam; i++)
 			json_array_append_new(v, json_real(r->eval[e].value[i]));
-		json_array_append_new(
-		    ev, json_pack("{s:o, s:o, s:o, s:o, s:f, s:o, s:b}", "values", v, "E_MPa",
-				  num(r->eval[e].figure[0]), "friction_deg",
-				  num(r->eval[e].figure[1]), "cohesion_kPa",
-				  num(r->eval[e].figure[2]), "wall_s", r->eval[e].wall_s, "cpu_s",
-				  num(r->eval[e].cpu_s), "consolidation_reused", r->eval[e].reused));
+		json_array_append_new(ev,
+				      json_pack("{s:o, s:o, s:o, s:o, s:f, s:o, s:b}", "values", v,
+						"E_MPa", num(r->eval[e].figure[0]), "friction_deg",
+						num(r->eval[e].figure[1]), "cohesion_kPa",
+						num(r->eval[e].figure[2]), "wall_s",
+						r->eval[e].wall_s, "cpu_s", num(r->eval[e].cpu_s),
+						"consolidation_reused", r->eval[e].reused));
 	}
 	json_object_set_new(pred, "E50_MPa", num(r->triax.E_mean_MPa));
 	json_object_set_new(o, "params", p);
@@ -112,8 +113,8 @@ static void print_human(const struct tc_dem_calib_result *r, const char *written
 	for (int i = 0; i < r->nparam; i++)
 		printf("  %-26s %12.5g %10.4g   [%g, %g]\n", r->name[i], r->value[i], r->start[i],
 		       r->lo[i], r->hi[i]);
-	printf("  %-14s %10s %10s %10s %10s  %s\n", "figure", "DEM", "lab", "tolerance",
-	       "residual", "");
+	printf("  %-14s %10s %10s %10s %10s  %s\n", "figure", "DEM", "lab", "tolerance", "residual",
+	       "");
 	for (int k = 0; k < TW_DEM_TARGETS; k++) {
 		int i;
 

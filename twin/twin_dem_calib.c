@@ -35,8 +35,8 @@
 
 /* ---- the fit, on any model of the parameters -------------------------------------------- */
 
-#define FD_STEP 0.1 /* the Jacobian's first step in the mapped variable */
-#define RESTARTS 3  /* a fit that stops short starts again from its best point, its step doubled */
+#define FD_STEP	 0.1 /* the Jacobian's first step in the mapped variable */
+#define RESTARTS 3   /* a fit that stops short starts again from its best point, its step doubled */
 
 /* v = lo + (hi − lo) / (1 + e^−x): monotone, never beyond the bounds (as twin_calib.c) */
 static double bounded(double x, double lo, double hi)
@@ -187,10 +187,10 @@ static int fit_df(const gsl_vector *x, void *data, gsl_matrix *J)
 		gsl_vector_set(xh, (size_t)j, gsl_vector_get(x, (size_t)j) + f->fd_step);
 		rc = fit_f(xh, f, rh);
 		for (int i = 0; i < f->nt && rc == GSL_SUCCESS; i++)
-			gsl_matrix_set(J, (size_t)i, (size_t)j,
-				       (gsl_vector_get(rh, (size_t)i) -
-					gsl_vector_get(r0, (size_t)i)) /
-					   f->fd_step);
+			gsl_matrix_set(
+			    J, (size_t)i, (size_t)j,
+			    (gsl_vector_get(rh, (size_t)i) - gsl_vector_get(r0, (size_t)i)) /
+				f->fd_step);
 	}
 	gsl_vector_free(xh);
 	gsl_vector_free(r0);
@@ -233,7 +233,8 @@ int tw_fit_run(struct tw_fit *f)
 		return tc_err(-EINVAL,
 			      "calibration: %d parameter%s for %d target%s (one to %d "
 			      "parameters, at least as many targets)",
-			      f->np, f->np == 1 ? "" : "s", f->nt, f->nt == 1 ? "" : "s", TW_FIT_MAX);
+			      f->np, f->np == 1 ? "" : "s", f->nt, f->nt == 1 ? "" : "s",
+			      TW_FIT_MAX);
 	f->worst = INFINITY;
 	f->evals = f->done = f->out_of_evals = f->rc = f->iterations = f->nmemo = 0;
 	f->restarts = f->converged = 0;
@@ -286,10 +287,10 @@ static const struct target_def {
 	double def_tol;
 	int relative; /* the tolerance is a fraction of the target */
 } target_defs[TW_DEM_TARGETS] = {
-	/* the acceptance: slope within 10 %, φ within 1.5°, c within 15 % */
-	{"E_MPa", "elastic-stage slope (median of the three tests)", "MPa", 0.10, 1},
-	{"friction_deg", "friction angle of the peaks' envelope", "°", 1.5, 0},
-	{"cohesion_kPa", "cohesion of the peaks' envelope", "kPa", 0.15, 1},
+    /* the acceptance: slope within 10 %, φ within 1.5°, c within 15 % */
+    {"E_MPa", "elastic-stage slope (median of the three tests)", "MPa", 0.10, 1},
+    {"friction_deg", "friction angle of the peaks' envelope", "°", 1.5, 0},
+    {"cohesion_kPa", "cohesion of the peaks' envelope", "kPa", 0.15, 1},
 };
 
 struct dem_eval {
@@ -486,11 +487,11 @@ int tc_twin_calibrate_dem(const struct tc_config *rig, const struct tc_twin_opts
 		missed(res, res->missed, sizeof(res->missed));
 	}
 	res->evaluations = f.evals;
-	res->stopped = f.done ? "an evaluation met every target"
+	res->stopped = f.done		? "an evaluation met every target"
 		       : f.out_of_evals ? "out of evaluations (dem_calibration.max_evaluations)"
 		       : f.restarts >= RESTARTS ? "the fit made no more progress after its restarts"
-		       : f.converged	       ? "the fit converged"
-					       : "the fit made no more progress";
+		       : f.converged		? "the fit converged"
+						: "the fit made no more progress";
 	res->wall_s = tc_wall_now() - w0;
 	snprintf(res->material, sizeof(res->material), "the gravel material \"%s\"",
 		 rig->gravel.name);
@@ -572,8 +573,8 @@ static void write_block(FILE *f, const struct tc_dem_calib_result *res)
 		const char *unit = "";
 		const char *what = tc_dem_target_what(res->target[i], &unit);
 
-		fprintf(f, "%s %s %.4g %s (± %.3g)", i ? "," : "", what, res->target_value[i],
-			unit, res->tolerance[i]);
+		fprintf(f, "%s %s %.4g %s (± %.3g)", i ? "," : "", what, res->target_value[i], unit,
+			res->tolerance[i]);
 	}
 	fprintf(f, ";\n  # %d triaxial runs, %.0f s\n  dem_calibrated = {\n", res->evaluations,
 		res->wall_s);
@@ -613,8 +614,9 @@ static int dem_block(const char *path, char *text, int force, char **b, char **e
 	*b = strstr(text, DEM_BEGIN);
 	*e = *b ? strstr(*b, DEM_END) : NULL;
 	if (!*b || !*e)
-		return tc_err(-EINVAL, "%s: no dem calibrated block (the lines \"%s ...\" and "
-				       "\"%s\")",
+		return tc_err(-EINVAL,
+			      "%s: no dem calibrated block (the lines \"%s ...\" and "
+			      "\"%s\")",
 			      path, DEM_BEGIN, DEM_END);
 	if (!force && strstr(*b, "dem_calibrated =") && strstr(*b, "dem_calibrated =") < *e)
 		return tc_err(-EEXIST,

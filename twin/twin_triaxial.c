@@ -71,19 +71,19 @@ static double servo(struct tw_dem *d, double s3, double step, double *integ)
  * slow one. A speed fixed per step instead gave I 9.0e-4 at 27.6 kPa and 4.8e-4 at 103.4 kPa
  * at a contact modulus of 300 MPa, and would give 1.5e-3 (not quasi-static) at 2.75 times that
  * modulus, the time step falling as 1/√E: a calibration moves the modulus. */
-#define I_FAST		8e-4
-#define SLOW_FRACTION	0.25
-#define SLOW_UNTIL	2e-3 /* the slow stage up to here, then a smooth change over as much */
-#define START_STEPS	400  /* the platen speeds up from rest over these steps */
-#define END_STRAIN	0.08 /* the shear stops here at the latest ... */
-#define MIN_STRAIN	0.05 /* ... and, past this, as soon as the peak is passed: */
-#define PAST_PEAK_DROP	0.05 /* the smoothed curve 5 % below its peak, */
-#define PAST_PEAK_STRAIN 0.02 /* or no new peak over 2 % of strain */
-#define UR_AT		1e-3 /* the unload-reload cycle starts at this axial strain ... */
-#define UR_AMP		1e-4 /* ... and backs off this much */
-#define UR_TURN		100  /* steps over which the platen reverses, linearly */
-#define UR_POINTS	20000 /* room for the reload branch (UR_AMP / slow step + UR_TURN) */
-#define ELASTIC_UPTO	0.3  /* the elastic stage: the curve up to this fraction of the peak */
+#define I_FAST		 8e-4
+#define SLOW_FRACTION	 0.25
+#define SLOW_UNTIL	 2e-3  /* the slow stage up to here, then a smooth change over as much */
+#define START_STEPS	 400   /* the platen speeds up from rest over these steps */
+#define END_STRAIN	 0.08  /* the shear stops here at the latest ... */
+#define MIN_STRAIN	 0.05  /* ... and, past this, as soon as the peak is passed: */
+#define PAST_PEAK_DROP	 0.05  /* the smoothed curve 5 % below its peak, */
+#define PAST_PEAK_STRAIN 0.02  /* or no new peak over 2 % of strain */
+#define UR_AT		 1e-3  /* the unload-reload cycle starts at this axial strain ... */
+#define UR_AMP		 1e-4  /* ... and backs off this much */
+#define UR_TURN		 100   /* steps over which the platen reverses, linearly */
+#define UR_POINTS	 20000 /* room for the reload branch (UR_AMP / slow step + UR_TURN) */
+#define ELASTIC_UPTO	 0.3   /* the elastic stage: the curve up to this fraction of the peak */
 
 /* The platen's two speeds, axial strain a step. */
 struct platen {
@@ -629,7 +629,7 @@ static double thread_cpu_s(void)
 	struct timespec ts;
 
 	return clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts) == 0 ? ts.tv_sec + 1e-9 * ts.tv_nsec
-								 : NAN;
+								: NAN;
 }
 
 static int one_test(const struct tw_cfg *c, double side, double s3, int threads,
@@ -639,7 +639,8 @@ static int one_test(const struct tw_cfg *c, double side, double s3, int threads,
 	int nkey = consolidation_key(c, side, s3, key), rc;
 	struct tw_dem d;
 
-	t->reused = s->n > 0 && s->nkey == nkey && memcmp(s->key, key, sizeof(double) * (size_t)nkey) == 0;
+	t->reused =
+	    s->n > 0 && s->nkey == nkey && memcmp(s->key, key, sizeof(double) * (size_t)nkey) == 0;
 	if (!t->reused) {
 		rc = consolidate(c, side, s3, threads, s);
 		if (rc < 0)
@@ -736,8 +737,9 @@ static int run_three(const struct tw_cfg *c, struct tw_triax_cache *cache,
 
 	for (int i = 0; i < 3; i++) {
 		/* a cube four of the largest particles wide */
-		j[i] = (struct triax_job){c, 4 * c->dmax, s3[i], parallel ? 1 : c->threads,
-					  &cache->s[i], &res->t[i], log, 0, ""};
+		j[i] = (struct triax_job){
+		    c,	 4 * c->dmax, s3[i], parallel ? 1 : c->threads, &cache->s[i], &res->t[i],
+		    log, 0,	      ""};
 		if (parallel && pthread_create(&th[i], NULL, triax_job_run, &j[i]) == 0)
 			started[i] = 1;
 		else

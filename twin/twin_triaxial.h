@@ -38,7 +38,7 @@ int tw_triaxial_run(const struct tw_cfg *c, struct tw_triax_cache *cache,
 
 /* ---- the inverse method (twin_dem_calib.c): parameters fitted to targets --------------- */
 
-#define TW_FIT_MAX 4
+#define TW_FIT_MAX  4
 #define TW_FIT_MEMO 64
 struct tw_fit_param {
 	const char *name;
