@@ -146,8 +146,10 @@ static int fit_f(const gsl_vector *x, void *data, gsl_vector *r)
 
 	if (evaluate(f, x, out) != 0)
 		return GSL_EBADFUNC;
+	/* a figure the model could not give (NaN) is a point far off, not the end of the fit */
 	for (int i = 0; i < f->nt; i++)
-		gsl_vector_set(r, (size_t)i, (out[i] - f->t[i].value) / f->t[i].tol);
+		gsl_vector_set(r, (size_t)i,
+			       isfinite(out[i]) ? (out[i] - f->t[i].value) / f->t[i].tol : 1e3);
 	return GSL_SUCCESS;
 }
 
@@ -340,6 +342,11 @@ static int dem_eval_run(void *ctx, const double *v, double *out)
 
 	if (rc >= 0)
 		rc = tw_triaxial_run(&c, &e->cache, e->triax, NULL);
+	if (rc == -EDOM) {
+		/* peaks with no envelope (σ1 falling with σ3): no φ, c at this point */
+		e->triax->friction_deg = e->triax->cohesion_kPa = NAN;
+		rc = 0;
+	}
 	if (rc < 0)
 		return rc;
 	triax_figures(e->triax, fig);
