@@ -369,14 +369,14 @@ static int parse_calibration(const struct tc_cfg_ctx *cx, const config_setting_t
 
 /* twin.dem_calibration: the DEM's parameters `tcrig twin --calibrate-dem` fits (at most three,
  * tw_params' names), the material's figures it fits them to (targets: "E_MPa",
- * "friction_deg", "cohesion_kPa"; default all three) and their tolerances, and how many
- * triaxial runs it may take. */
+ * "friction_deg", "cohesion_kPa"; default all three) and their tolerances, how many
+ * triaxial runs it may take and how close to the targets an evaluation stops it. */
 static int parse_dem_calibration(const struct tc_cfg_ctx *cx, const config_setting_t *tw,
 				 struct tw_cfg *c)
 {
 	static const char *const known[] = {"params", "targets", "E_tolerance_pct",
 					    "friction_tolerance_deg", "cohesion_tolerance_pct",
-					    "max_evaluations", NULL};
+					    "max_evaluations", "stop_within", NULL};
 	static const char *const targets[] = {"E_MPa", "friction_deg", "cohesion_kPa"};
 	const config_setting_t *g, *l;
 	char where[512];
@@ -390,6 +390,7 @@ static int parse_dem_calibration(const struct tc_cfg_ctx *cx, const config_setti
 	c->dcal_tol[1] = 1.5;
 	c->dcal_tol[2] = 0.15;
 	c->dcal_max_evals = 40;
+	c->dcal_stop_within = 1;
 	g = group(cx, tw, "dem_calibration", &rc);
 	TRY(rc);
 	if (!g)
@@ -444,6 +445,9 @@ static int parse_dem_calibration(const struct tc_cfg_ctx *cx, const config_setti
 	c->dcal_tol[2] = v / 100;
 	TRY(tc_cfg_number(cx, g, "max_evaluations", 0, 40, 2, 200, "", &v));
 	c->dcal_max_evals = (int)v;
+	/* below ~0.3 the fit's own resolution (a point within 10⁻³ of an evaluated one is
+	 * reused) ends it first */
+	TRY(tc_cfg_number(cx, g, "stop_within", 0, 1, 0.3, 1, "", &c->dcal_stop_within));
 	return 0;
 }
 

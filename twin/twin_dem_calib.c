@@ -134,7 +134,7 @@ static int evaluate(struct tw_fit *f, const gsl_vector *x, double *out)
 		if (f->best)
 			f->best(f->ctx);
 	}
-	if (w <= 1)
+	if (w <= (f->stop_within > 0 ? f->stop_within : 1))
 		f->done = 1;
 	return 0;
 }
@@ -484,6 +484,7 @@ int tc_twin_calibrate_dem(const struct tc_config *rig, const struct tc_twin_opts
 	f.ctx = &e;
 	f.log = log;
 	f.max_evals = c.dcal_max_evals;
+	f.stop_within = c.dcal_stop_within;
 	rc = tw_fit_run(&f);
 	if (rc >= 0) {
 		/* the best point evaluated: its test's figures and the predictions */

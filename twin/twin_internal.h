@@ -79,6 +79,7 @@ struct tw_cfg {
 	int dcal_target[3];  /* E_MPa, friction_deg, cohesion_kPa: a target (1) or a prediction */
 	double dcal_tol[3];  /* 0.10 (of E), 1.5 (°), 0.15 (of c) */
 	int dcal_max_evals;
+	double dcal_stop_within; /* the fit stops within this fraction of every tolerance */
 	/* calibration */
 	int ncal;
 	char cal[3][48];

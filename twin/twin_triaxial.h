@@ -58,7 +58,9 @@ struct tw_fit {
 	void (*best)(void *ctx); /* called when the evaluation just made is the best so far */
 	void *ctx;
 	FILE *log;     /* each evaluation, a line (NULL: none) */
-	int max_evals; /* evaluations at most */
+	int max_evals;	    /* evaluations at most */
+	double stop_within; /* stop at an evaluation within this fraction of every tolerance
+			     * (0: 1, within the tolerances) */
 	/* the result: the best point evaluated and its figures */
 	double v[TW_FIT_MAX], out[TW_FIT_MAX], worst; /* worst: the largest |misfit| / tol */
 	int met;				      /* every target within its tolerance */
