@@ -25,7 +25,7 @@ LONGEST = {
     "test_adding_an_effect": 33, "test_spine": 32, "test_chamber": 30, "test_can": 29,
     "test_soak_short": 35, "test_survive_clients": 35, "test_readme_walkthrough": 17,
     "test_watch": 15, "test_inputs_honest": 27, "test_twin_inputs": 24, "test_data_safety": 12,
-    "test_config_errors": 1, "test_twin_dem_effects": 75, "test_twin_calibrate_dem": 69,
+    "test_config_errors": 1, "test_twin_dem_effects": 75, "test_twin_calibrate_dem": 60,
 }
 
 

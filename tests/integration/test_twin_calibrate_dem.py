@@ -87,6 +87,25 @@ class CalibrateDem(TempDirTest):
         self.assertNotIn("calibration evaluation", p.stderr)
         self.assertEqual(self.conf_text(), text)
 
+    def test_a_kept_consolidation_gives_the_figures_of_a_fresh_one(self):
+        """The friction to φ 21° on the 19 mm cut: the evaluations after the first keep the
+        consolidated samples (the friction does not act in them); the written friction, read
+        back by --triaxial -c, which consolidates afresh, gives the same φ and slope."""
+        self.setup_fit("19.0", ["dem.friction"], ["friction_deg"], max_evals=12)
+        self.edit("materials/gravel.conf", "friction_deg = 37.4;", "friction_deg = 21.0;")
+        o = json.loads(self.calibrate("--json", "--quiet", check=0).stdout)
+        self.assertTrue(o["met"])
+        ev = o["evaluation"]
+        self.assertFalse(ev[0]["consolidation_reused"])
+        self.assertTrue(all(e["consolidation_reused"] for e in ev[1:]), ev)
+        self.assertGreater(len(ev), 1)
+        fig = {f["name"]: f["model"] for f in o["figures"]}
+        t = json.loads(run(["twin", "--rig", self.rig, "-c", self.conf, "--triaxial", "--json",
+                            "--quiet"], check=0).stdout)
+        self.assertAlmostEqual(t["friction_deg"], fig["friction_deg"], delta=1e-4)
+        self.assertAlmostEqual(t["elastic_MPa"], fig["E_MPa"], delta=1e-3)
+        self.assertLessEqual(abs(t["friction_deg"] - 21.0), 1.5)
+
     def test_unreachable_target_exits_1_naming_it_and_writes_nothing(self):
         """Cohesion of 69.1 kPa from the friction alone (spheres without bonds have none):
         exit 1 after the evaluations allowed, the message names the target and its figure,
