@@ -27,14 +27,14 @@ best_of() {
 	echo "$best"
 }
 
-w=$(best_of 3 ./build/tcrig run --sim --speed max --final -20 --quiet --no-twin -o "$tmp/s.h5" -c "$tmp/cfg/rig.conf")
+w=$(best_of 3 ./build/tcrig run --sim --speed max --final -20 --quiet --no-twin -o "$tmp/s.h5" --force -c "$tmp/cfg/rig.conf")
 echo "run: 9-hour -20 °C simulated test at 1 Hz, --speed max, simple truth, no twin: $w s (best of 3)"
 
 # the twin's own end-of-run line goes to stderr
 quiet() { "$@" 2>/dev/null; }
-w=$(best_of 3 quiet ./build/tcrig run --sim --speed max --final -20 --quiet -o "$tmp/s.h5" -c "$tmp/cfg/rig.conf")
+w=$(best_of 3 quiet ./build/tcrig run --sim --speed max --final -20 --quiet -o "$tmp/s.h5" --force -c "$tmp/cfg/rig.conf")
 echo "run: the same with the twin alongside (simple predictor), flags on: $w s (best of 3)"
-w=$(best_of 3 quiet ./build/tcrig report "$tmp/s.h5" -o "$tmp/r.html")
+w=$(best_of 3 quiet ./build/tcrig report "$tmp/s.h5" -o "$tmp/r.html" --force)
 echo "report: a 9-hour session to one self-contained HTML file: $w s (best of 3), $(wc -c <"$tmp/r.html") bytes"
 # the bus path end to end: tcrig bridge on a pseudo-terminal into tcrig run over slcan
 sed -e 's|source = "sim";|source = "slcan";|' -e "s|tty = \"/dev/ttyACM0\";|tty = \"$tmp/tty\";|" \
@@ -56,7 +56,7 @@ w=$(best_of 3 ./build/tcrig replay --check replay/sessions/*.h5)
 kib=$(cat replay/sessions/*.h5 | wc -c)
 kje=$(cat replay/sessions/*.expected.json | wc -c)
 echo "regress: the whole regression suite ($n sessions, $((kib / 1024)) KiB + $((kje / 1024)) KiB of expected results) replayed and checked: $w s (best of 3)"
-w=$(best_of 3 quiet ./build/tcrig replay "$tmp/s.h5" --fast --quiet -o "$tmp/s-replay.h5")
+w=$(best_of 3 quiet ./build/tcrig replay "$tmp/s.h5" --fast --quiet -o "$tmp/s-replay.h5" --force)
 echo "replay: a 9-hour session at 1 Hz (32 401 scans) again through balance, α/R, the twin and the flags: $w s (best of 3)"
 # a full-rate bus session with its frames, replayed through the decoder
 ./build/tcrig bridge -c "$tmp/rig-slcan.conf" --sim --speed max --slcan "$tmp/tty" --pty --quiet &
@@ -65,7 +65,7 @@ i=0
 while [ ! -e "$tmp/tty" ] && [ $i -lt 200 ]; do sleep 0.01; i=$((i + 1)); done
 quiet ./build/tcrig run -c "$tmp/rig-slcan.conf" --speed max --quiet --raw -o "$tmp/bus-raw.h5" >/dev/null
 wait $bridge
-w=$(best_of 3 quiet ./build/tcrig replay "$tmp/bus-raw.h5" --fast --quiet -o "$tmp/bus-replay.h5")
+w=$(best_of 3 quiet ./build/tcrig replay "$tmp/bus-raw.h5" --fast --quiet -o "$tmp/bus-replay.h5" --force)
 echo "replay: a 9-hour bus session at 1 Hz, its $(/usr/bin/python3 -c "import h5py,sys; print(len(h5py.File(sys.argv[1],'r')['raw/time']))" "$tmp/bus-raw.h5") frames again through the decoder and the pipeline: $w s (best of 3)"
 # ---- the twin (issue 5): the whole 9-hour -20 °C program, per gravel model ----------------------
 echo "twin: the machine: $(nproc) cores, load average $(cut -d' ' -f1-3 /proc/loadavg) (it may be shared)"
