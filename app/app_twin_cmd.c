@@ -25,6 +25,7 @@ static void usage(FILE *f)
 		   "       tcrig twin --triaxial [--json] [--size-cut MM] [--report FILE.html [--force]]\n"
 		   "                  [--export-sample DIR]\n"
 		   "       tcrig twin --interlayer-patch [--json]\n"
+		   "       tcrig twin --calibrate-dem [-c twin.conf] [--json] [--force]\n"
 		   "       tcrig twin --fit-alpha [--mixture M]\n"
 		   "       tcrig twin --effects-list\n\n"
 		   "Runs the twin along the test program (the setpoint as the air) and prints α of\n"
@@ -40,12 +41,16 @@ static void usage(FILE *f)
 		   "                  per test the curve, elastic-stage slope, E50, peak, Eur;\n"
 		   "                  the Mohr-Coulomb envelope of the peaks (docs/twin-triaxial.md)\n"
 		   "  --report FILE   with --triaxial: an HTML page with the curves plotted\n"
-		   "  --force         replace an existing --report file\n"
 		   "  --export-sample DIR  with --triaxial: each consolidated sample as a LIGGGHTS\n"
 		   "                  data file and its parameters (bench/liggghts-triaxial.sh)\n"
 		   "  --interlayer-patch  the DEM composite's coarse-grained interlayer bond\n"
 		   "                  against the resolved layer of bonded spheres under the face\n"
 		   "                  (docs/twin-dem.md, the interlayer)\n"
+		   "  --calibrate-dem fit twin.dem_calibration.params to the gravel material's\n"
+		   "                  triaxial figures (E, phi, c) and write them to twin.conf's\n"
+		   "                  dem calibrated block (docs/twin-triaxial.md); exit 1, nothing\n"
+		   "                  written, when a target is not met\n"
+		   "  --force         replace an existing --report file, or a dem calibrated block\n"
 		   "  --fit-alpha     fit alpha_T to the mixture's free rows and write them to its\n"
 		   "                  material file (material.twin.alpha_T)\n");
 }
@@ -53,7 +58,7 @@ static void usage(FILE *f)
 struct twin_args {
 	const char *rig, *mixture, *vtk, *report;
 	double final_C;
-	int json, calibrate, triaxial, list, fit_alpha, force, patch;
+	int json, calibrate, calibrate_dem, triaxial, list, fit_alpha, force, patch;
 	struct tc_twin_opts o;
 };
 
@@ -71,6 +76,7 @@ static int parse_args(int argc, char **argv, struct twin_args *a)
 		{"report", required_argument, NULL, 'R'},  {"force", no_argument, NULL, 'F'},
 		{"export-sample", required_argument, NULL, 'X'},
 		{"interlayer-patch", no_argument, NULL, 'P'},
+		{"calibrate-dem", no_argument, NULL, 'D'},
 		{"help", no_argument, NULL, 'h'},	   {NULL, 0, NULL, 0}};
 	int c;
 	char *end;
@@ -122,6 +128,9 @@ static int parse_args(int argc, char **argv, struct twin_args *a)
 			break;
 		case 'K':
 			a->calibrate = 1;
+			break;
+		case 'D':
+			a->calibrate_dem = 1;
 			break;
 		case 'R':
 			a->report = optarg;
@@ -562,6 +571,18 @@ static int cmd_interlayer_patch(const struct tc_config *cfg, struct twin_args *a
 	return rc;
 }
 
+/* 0, 1 when the targets are not met (nothing written), or an error */
+static int cmd_calibrate_dem(const struct tc_config *cfg, struct twin_args *a)
+{
+	char path[TC_PATH_LEN * 2];
+
+	if (a->o.config)
+		snprintf(path, sizeof(path), "%s", a->o.config);
+	else
+		snprintf(path, sizeof(path), "%s/twin.conf", cfg->dir);
+	return tc_twin_calibrate_dem_cmd(cfg, &a->o, path, a->json, a->force);
+}
+
 static int cmd_triaxial(const struct tc_config *cfg, struct twin_args *a)
 {
 	struct tc_triaxial_result *r = malloc(sizeof(*r));
@@ -616,6 +637,8 @@ int tc_cmd_twin(int argc, char **argv)
 		rc = cmd_fit_alpha(&cfg, a.mixture);
 	else if (rc >= 0 && a.calibrate)
 		rc = cmd_calibrate(&cfg, &a);
+	else if (rc >= 0 && a.calibrate_dem)
+		rc = cmd_calibrate_dem(&cfg, &a);
 	else if (rc >= 0 && a.triaxial)
 		rc = cmd_triaxial(&cfg, &a);
 	else if (rc >= 0 && a.patch)
@@ -650,5 +673,5 @@ int tc_cmd_twin(int argc, char **argv)
 		fprintf(stderr, "tcrig: %s\n", tc_err_msg());
 		return 2;
 	}
-	return 0;
+	return a.calibrate_dem && rc > 0 ? 1 : 0; /* --calibrate-dem: a target not met */
 }

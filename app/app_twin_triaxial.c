@@ -70,6 +70,9 @@ static json_t *test_json(const struct tc_triaxial_test *t)
 	json_object_set_new(e, "bonds", json_integer(t->bonds));
 	json_object_set_new(e, "bonds_intact", json_integer(t->bonds_intact));
 	json_object_set_new(e, "wall_s", json_real(t->wall_s));
+	json_object_set_new(e, "consolidate_s", json_real(t->consolidate_s));
+	json_object_set_new(e, "shear_s", json_real(t->shear_s));
+	json_object_set_new(e, "cpu_s", num(t->cpu_s));
 	json_object_set_new(e, "curve", curve_json(t));
 	return e;
 }

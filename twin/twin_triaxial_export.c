@@ -113,7 +113,7 @@ static json_t *law_json(const struct tw_dem *d, const struct classes *k, double 
 
 /* The platen's path as segments of constant rate: [first step, steps, strain a step, whether
  * in the unload-reload cycle], each step within PATH_TOL of its segment's rate. */
-static json_t *path_json(double end_strain)
+static json_t *path_json(const struct tw_triaxial_params *p)
 {
 	int max = 200000, n;
 	double *de = malloc((size_t)max * sizeof(double));
@@ -124,7 +124,7 @@ static json_t *path_json(double end_strain)
 		free(de), free(cyc), json_decref(a);
 		return NULL;
 	}
-	n = tw_triaxial_platen_path(end_strain, de, cyc, max);
+	n = tw_triaxial_platen_path(p, de, cyc, max);
 	for (int s = 0; s < n;) {
 		double lo = de[s], hi = de[s], sum = 0;
 		int e = s;
@@ -153,14 +153,14 @@ static json_t *params_json(const struct tw_dem *d, const struct tw_cfg *c, doubl
 		rmin = fmin(rmin, d->r[i]);
 	/* the inertial mass of each class's radius (density scaling: ∝ r, tw_dem_masses) */
 	for (int a = 0; a < k->n; a++)
-		m[a] = c->dem_density * 4.0 / 3 * M_PI * rmin * rmin * rmin * k->r[a] / rmin;
+		m[a] = p->density * 4.0 / 3 * M_PI * rmin * rmin * rmin * k->r[a] / rmin;
 	o = json_pack("{s:f, s:i, s:[f,f,f], s:[f,f,f], s:f, s:f, s:f, s:f, s:f, s:f, s:f, s:f, "
 		      "s:f, s:i, s:i, s:f, s:f}",
 		      "confining_kPa", s3 / 1e3, "particles", d->n, "lo", d->lo[0], d->lo[1],
 		      d->lo[2], "hi", d->hi[0], d->hi[1], d->hi[2], "dt_s", d->dt,
 		      "contact_modulus_Pa", d->E, "kn_ks", d->kn_ks, "friction", c->friction,
 		      "wall_friction", d->mu_wall, "local_damping", d->damp, "density_kg_m3",
-		      c->dem_density, "skin_m", d->skin, "end_strain", p->end_strain,
+		      p->density, "skin_m", d->skin, "end_strain", p->end_strain,
 		      "record_every", p->record_every, "smooth_w", p->smooth_w, "elastic_upto",
 		      p->elastic_upto, "rmin_m", rmin);
 	json_object_set_new(o, "servo",
@@ -168,7 +168,7 @@ static json_t *params_json(const struct tw_dem *d, const struct tw_cfg *c, doubl
 	json_object_set_new(o, "class_radius_m", number_array(k->r, k->n));
 	json_object_set_new(o, "class_inertial_mass_kg", number_array(m, k->n));
 	json_object_set_new(o, "law", law_json(d, k, c->friction));
-	json_object_set_new(o, "platen_path", path_json(p->end_strain));
+	json_object_set_new(o, "platen_path", path_json(p));
 	free(m);
 	return o;
 }
