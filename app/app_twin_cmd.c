@@ -274,6 +274,10 @@ static void print_human(const struct tc_config *cfg, const struct tc_twin_info *
 	if (info->gravel == TC_GRAVEL_DEM) {
 		printf("  DEM: %d interlayer bonds (largest stress carried %.3g MPa), packing %s\n",
 		       info->bonds, info->max_bond_MPa, info->packing);
+		if (info->gravel_bonds > 0)
+			printf("  DEM: %d gravel contact bonds, %d intact, %d broken\n",
+			       info->gravel_bonds, info->gravel_bonds - info->gravel_bonds_broken,
+			       info->gravel_bonds_broken);
 		printf("  DEM solve: %d mechanics steps, %.1f iterations a step on average (at most "
 		       "%d); %d step%s ended above the unbalanced-force ratio %.2g; worst ratio %.2g "
 		       "at t = %.0f s (step %d)\n",
@@ -339,8 +343,16 @@ static void print_json(const struct tc_config *cfg, const struct tc_twin_info *i
 	json_object_set_new(o, "alpha", al);
 	json_object_set_new(o, "R", isfinite(res->R) ? json_real(res->R) : json_null());
 	json_object_set_new(o, "particles", json_integer(info->particles));
-	if (info->gravel == TC_GRAVEL_DEM)
+	if (info->gravel == TC_GRAVEL_DEM) {
+		json_t *b = json_object();
+
 		json_object_set_new(o, "solve", solve_json(info));
+		json_object_set_new(b, "made", json_integer(info->gravel_bonds));
+		json_object_set_new(b, "intact",
+				    json_integer(info->gravel_bonds - info->gravel_bonds_broken));
+		json_object_set_new(b, "broken", json_integer(info->gravel_bonds_broken));
+		json_object_set_new(o, "gravel_bonds", b);
+	}
 	json_object_set_new(o, "wall_s", json_real(res->wall_s));
 	s = json_dumps(o, JSON_REAL_PRECISION(8));
 	printf("%s\n", s);

@@ -525,6 +525,8 @@ static void record_twin_solve(struct tc_watch *w, const struct tc_truth_solve *s
 	tc_run_set_twin_attr(w->run, "solve_mean_iterations", s->mean_iterations);
 	tc_run_set_twin_attr(w->run, "solve_tolerance", s->tolerance);
 	tc_run_set_twin_attr(w->run, "solve_max_iterations", (double)s->max_iterations);
+	tc_run_set_twin_attr(w->run, "gravel_bonds", (double)s->gravel_bonds);
+	tc_run_set_twin_attr(w->run, "gravel_bonds_broken", (double)s->gravel_bonds_broken);
 }
 
 static void on_finish(void *ctx)

@@ -116,6 +116,7 @@ struct tc_truth_solve {
 	long steps, unconverged, worst_step;
 	double worst_ratio, worst_t_s, mean_iterations, tolerance;
 	int max_iterations;
+	int gravel_bonds, gravel_bonds_broken; /* the gravel's contact bonds: made, broken */
 };
 
 struct tc_truth_ops {

@@ -127,6 +127,8 @@ struct tc_twin_info {
 	double zone_mm;
 	double composite_xy_mm;	/* the composite's zones in plan (gravel none: zone_mm) */
 	int bonds;		/* interlayer bonds */
+	int gravel_bonds;	/* DEM: the gravel's contact bonds (dem.bond_*) made with the layer */
+	int gravel_bonds_broken; /* DEM: ... of them broken since the last reset */
 	char effects[256];	/* enabled effects, "alpha_T,film" */
 	char calibrate[256];	/* effects.calibrate: those the diagnosis fits to a session */
 	char packing[TC_PATH_LEN]; /* DEM: the cache file used */

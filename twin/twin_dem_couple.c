@@ -44,6 +44,16 @@
 #define AND_M 6
 #endif
 #define NEAR_K 0.05
+/* the Newton tangent: an open contact, and a sliding one along its sliding direction, at
+ * this share of its stiffness (at none, a particle whose contacts have all opened, or one
+ * sliding, would be held by the regularisation alone and the update sends it far: measured
+ * on the shipped packing, 10⁻⁶ → 10⁻³ → 10⁻² → 5 × 10⁻² leave step 0 at 8 × 10⁻³, 2.9 × 10⁻³,
+ * 1.4 × 10⁻³, 7.3 × 10⁻⁴ after 20-40 updates); and the line search's evaluations */
+#define OPEN_K 5e-2
+#define NEWTON_CUTS 6
+#ifndef KREG_NEWTON
+#define KREG_NEWTON 1e-6
+#endif
 
 enum ctype { C_PAIR, C_WALL, C_BOND, C_FACE };
 
@@ -51,23 +61,36 @@ struct cont {
 	unsigned char type;
 	unsigned char bonded; /* C_BOND, or a pair in the bound crust: 1 until it breaks */
 	unsigned char pb;     /* a pair bonded in the crust when the layer was built */
+	unsigned char pbi;    /* the crust's parallel bond holds (pb, until it breaks) */
+	unsigned char cb0;    /* a gravel pair bonded when the layer was made (dem.bond_*) */
+	unsigned char cb;     /* ... whose contact bond holds (until it breaks, for good) */
 	unsigned char open;   /* last state: no normal force */
 	unsigned char slip;   /* last state: sliding */
+	unsigned char rslip;  /* last state: rolling (the rolling moment at its cap) */
+	unsigned char kst;    /* the state K's tangent was made for (state_code) */
 	int i, j;	      /* particles; C_WALL: j = wall; C_BOND/C_FACE: j = face */
 	double n[3];	      /* unit normal from i to j */
 	double ai, aj;	      /* contact point distances from the centres along ±n */
 	double kn, ks;
-	double fn0, gap0;     /* at rest: normal force, gap (negative overlap) */
+	double fn0, gap0;     /* the normal law's force and gap at zero separation (at rest) */
+	double fn0r, gap0r;   /* the same at rest (a broken bond to the beam changes them) */
 	double ft0[3];	      /* at rest */
 	double area;	      /* bond area */
 	double kbn, kbs;      /* a crust pair's parallel bond, in kn and ks while it holds */
 	double kn0, ks0, smax; /* C_BOND: intact stiffnesses, largest slip (interlayer hooks) */
+	double abond;	      /* a gravel contact bond's area, π r̄² */
+	double kr, rbar;      /* rolling stiffness ks R̄², and R̄ (0: no rolling resistance) */
+	double slipf;	      /* sliding: the trial tangential force's share kept (μ fn / |ft*|) */
+	double rollf;	      /* rolling: the same of the trial rolling moment */
+	double dne;	      /* the normal separation less the particles' growth, m */
+	double lim, rlim;     /* the friction's and the rolling's limits at the last exact
+			       * evaluation (the line search holds them: d->lag) */
 	int node[4];
 	double N[4];
 	/* committed at the end of the last increment */
-	double ftc[3], sc[3];
-	/* current */
-	double fn, ft[3], s[3];
+	double ftc[3], sc[3], mrc[3], thc[3];
+	/* current: forces, slip, rolling moment (on j) and relative bend rotation */
+	double fn, ft[3], s[3], mr[3], th[3];
 };
 
 struct tw_demc {
@@ -90,7 +113,13 @@ struct tw_demc {
 	int refactors;
 	int tangent; /* K is the tangent of a contact state, not the matrix at rest */
 	long iterations;
-	int broken;
+	int broken;	/* bonds to the beam and the crust's broken since the reset */
+	int ncb, cb_broken; /* gravel contact bonds made, broken since the reset */
+	long cuts;	/* Newton updates cut back by the line search */
+	double *ut, *tmp2; /* a trial u and its residual (the line search) */
+	double roll_mu;
+	int lag;	/* the contacts' limits held at the last exact evaluation's */
+	int debug_it;	/* TCRIG_TWIN_DEBUG=2: each update to stderr */
 	double last_ratio, worst_ratio;
 	/* the solve's convergence since the last reset (the state at rest is step 0) */
 	long run_steps, run_unconverged, run_iterations, worst_step;
@@ -180,7 +209,9 @@ static double contact_growth(const struct tw_demc *d, const struct cont *c)
 	return d->dr[c->i] + (c->type == C_PAIR ? d->dr[c->j] : 0);
 }
 
-/* Forces of a contact for the relative displacement δ; returns the force on j. */
+/* Forces of a contact for the relative displacement δ; returns the force on j. A bonded
+ * contact (a bond to the beam, the crust's parallel bond, a gravel contact bond) carries
+ * tension and does not slide; another is compression only, with Coulomb friction. */
 static void contact_force(struct tw_demc *d, struct cont *c, const double delta[3], double F[3])
 {
 	double dn = c->n[0] * delta[0] + c->n[1] * delta[1] + c->n[2] * delta[2];
@@ -188,6 +219,8 @@ static void contact_force(struct tw_demc *d, struct cont *c, const double delta[
 
 	for (int k = 0; k < 3; k++)
 		s[k] = delta[k] - dn * c->n[k];
+	c->dne = dn - contact_growth(d, c);
+	c->slipf = 1;
 	if (c->bonded) {
 		fn = tw_demc_normal_force(c->fn0, c->gap0, c->kn, dn, contact_growth(d, c), 1);
 		for (int k = 0; k < 3; k++)
@@ -215,18 +248,66 @@ static void contact_force(struct tw_demc *d, struct cont *c, const double delta[
 			ft[k] -= p * c->n[k];
 	}
 	m2 = ft[0] * ft[0] + ft[1] * ft[1] + ft[2] * ft[2];
-	lim = mu * fn;
+	lim = d->lag ? c->lim : mu * fn;
+	if (!d->lag)
+		c->lim = lim;
 	c->slip = m2 > lim * lim;
 	if (c->slip) {
 		double f = m2 > 0 ? lim / sqrt(m2) : 0;
 		for (int k = 0; k < 3; k++)
 			ft[k] *= f;
+		c->slipf = f;
 	}
 	c->fn = fn;
 	memcpy(c->ft, ft, sizeof(ft));
 	memcpy(c->s, s, sizeof(s));
 	for (int k = 0; k < 3; k++)
 		F[k] = fn * c->n[k] + ft[k];
+}
+
+/* Rolling resistance (PFC's rrlinear): the moment on j of a contact whose relative rotation
+ * (j's less i's; a wall's is none) is rel: kr times the bend part of the rotation since the
+ * last commit, on the committed moment, capped at roll_mu R̄ Fn (none in tension or open). */
+static void rolling_moment(struct tw_demc *d, struct cont *c, const double rel[3],
+			   double M[3])
+{
+	double tn = rel[0] * c->n[0] + rel[1] * c->n[1] + rel[2] * c->n[2], m2, lim, p;
+
+	for (int k = 0; k < 3; k++) {
+		c->th[k] = rel[k] - tn * c->n[k];
+		M[k] = c->mrc[k] - c->kr * (c->th[k] - c->thc[k]);
+	}
+	p = M[0] * c->n[0] + M[1] * c->n[1] + M[2] * c->n[2];
+	for (int k = 0; k < 3; k++)
+		M[k] -= p * c->n[k];
+	m2 = M[0] * M[0] + M[1] * M[1] + M[2] * M[2];
+	lim = d->lag ? c->rlim : d->roll_mu * c->rbar * (c->fn > 0 ? c->fn : 0);
+	if (!d->lag)
+		c->rlim = lim;
+	c->rollf = 1;
+	c->rslip = m2 > lim * lim;
+	if (c->rslip) {
+		double f = m2 > 0 ? lim / sqrt(m2) : 0;
+		for (int k = 0; k < 3; k++)
+			M[k] *= f;
+		c->rollf = f;
+	}
+	memcpy(c->mr, M, sizeof(c->mr));
+}
+
+/* The contact's rolling resistance on the dofs: its moment on j, and the opposite on i. */
+static void add_rolling(struct tw_demc *d, struct cont *c, const double *u, double *out)
+{
+	double rel[3], M[3];
+
+	for (int k = 0; k < 3; k++)
+		rel[k] = (c->type == C_PAIR ? u[6 * c->j + 3 + k] : 0) - u[6 * c->i + 3 + k];
+	rolling_moment(d, c, rel, M);
+	for (int k = 0; k < 3; k++) {
+		out[6 * c->i + 3 + k] -= M[k];
+		if (c->type == C_PAIR)
+			out[6 * c->j + 3 + k] += M[k];
+	}
 }
 
 /* Generalised forces of all contacts on the dofs (what the contacts do to the particles and
@@ -255,6 +336,8 @@ static double contact_forces(struct tw_demc *d, const double *u, double *out)
 		for (int a = 0; a < m; a++)
 			if (dof[a] >= 0)
 				out[dof[a]] += B[0][a] * F[0] + B[1][a] * F[1] + B[2][a] * F[2];
+		if (c->kr > 0)
+			add_rolling(d, c, u, out);
 		if (c->fn > 0 || c->type == C_BOND || c->bonded) {
 			sum += fabs(c->fn);
 			nsum++;
@@ -265,17 +348,104 @@ static double contact_forces(struct tw_demc *d, const double *u, double *out)
 
 /* ---- assembly ------------------------------------------------------------------------------ */
 
+/* A contact's state as the tangent sees it: open, sticking, sliding; rolling or not. */
+static unsigned char state_code(const struct cont *c)
+{
+	if (c->bonded)
+		return 8 | (c->rslip ? 4 : 0);
+	return (unsigned char)(c->open ? 0 : 1 + c->slip) | (c->rslip ? 4 : 0);
+}
+
+/* The contact's 3 × 3 stiffness on δ. tangent 0: the matrix at rest (near pairs at NEAR_K of
+ * their stiffness, a broken bond to the beam at none). tangent 1: the tangent of the contact's
+ * last state (semismooth Newton): an open contact none; a sliding one kn normally and, across
+ * its sliding direction t, ks μ fn / |ft*| (the radial return's tangent, symmetric: the
+ * dependence of the limit on fn left out), none along t. */
+static void contact_C(const struct cont *c, int tangent, double C[3][3])
+{
+	double kn = c->kn, ks = c->ks, kt = -1, t[3] = {0, 0, 0};
+
+	if (!tangent) {
+		if (c->type != C_BOND && !c->bonded && c->fn0 <= 0)
+			kn *= NEAR_K, ks *= NEAR_K;
+		if (c->type == C_BOND && !c->bonded)
+			kn = ks = 1e-9 * c->kn;
+	} else if (!c->bonded && c->open) {
+		kn *= OPEN_K, ks *= OPEN_K;
+	} else if (!c->bonded && c->slip) {
+		double m = sqrt(c->ft[0] * c->ft[0] + c->ft[1] * c->ft[1] + c->ft[2] * c->ft[2]);
+
+		kt = OPEN_K * ks;
+		ks *= c->slipf;
+		if (m > 0)
+			for (int a = 0; a < 3; a++)
+				t[a] = c->ft[a] / m;
+	}
+	for (int a = 0; a < 3; a++)
+		for (int b = 0; b < 3; b++)
+			C[a][b] = (kn - ks) * c->n[a] * c->n[b] + (a == b ? ks : 0) +
+				  (kt >= 0 ? (kt - ks) * t[a] * t[b] : 0);
+}
+
+/* The rolling stiffness on the relative rotation (θ_j − θ_i; a wall's θ_i alone): kr on the
+ * bend, none on the twist; tangent: none open, and rolling at its cap kr μr R̄ Fn / |M*|
+ * across the moment's direction, none along it (as sliding). */
+static int add_rolling_K(struct tw_trip *tr, const struct cont *c, int tangent)
+{
+	double kr = c->kr, P[3][3], mdir[3] = {0, 0, 0}, along = -1;
+	int rc = 0, di = 6 * c->i + 3, dj = 6 * c->j + 3;
+
+	if (!tangent) {
+		if (!c->bonded && c->fn0 <= 0)
+			kr *= NEAR_K;
+	} else if (!c->bonded && c->open) {
+		kr = 0;
+	} else if (c->rslip) {
+		double m = sqrt(c->mr[0] * c->mr[0] + c->mr[1] * c->mr[1] + c->mr[2] * c->mr[2]);
+
+		kr *= c->rollf;
+		along = 0;
+		if (m > 0)
+			for (int a = 0; a < 3; a++)
+				mdir[a] = c->mr[a] / m;
+	}
+	if (kr <= 0 && along < 0)
+		return 0;
+	for (int a = 0; a < 3; a++)
+		for (int b = 0; b < 3; b++)
+			P[a][b] = kr * ((a == b) - c->n[a] * c->n[b]) +
+				  (along >= 0 ? (along - kr) * mdir[a] * mdir[b] : 0);
+	for (int a = 0; a < 3 && rc >= 0; a++)
+		for (int b = 0; b < 3 && rc >= 0; b++) {
+			if (b >= a)
+				rc = tw_trip_add(tr, di + a, di + b, P[a][b]);
+			if (rc >= 0 && c->type == C_PAIR) {
+				if (b >= a)
+					rc = tw_trip_add(tr, dj + a, dj + b, P[a][b]);
+				/* the upper triangle: P is symmetric */
+				if (rc >= 0 && di + a <= dj + b)
+					rc = tw_trip_add(tr, di + a, dj + b, -P[a][b]);
+				else if (rc >= 0)
+					rc = tw_trip_add(tr, dj + b, di + a, -P[a][b]);
+			}
+		}
+	return rc;
+}
+
 static int assemble(struct tw_demc *d, int tangent)
 {
 	struct tw_trip tr = {0};
 	const cholmod_sparse *Ab = d->fd.sp.A;
 	double kreg = 0, kmean = 0;
-	int rc = 0, off = 6 * d->np;
+	int rc = 0, off = 6 * d->np, nk = 0;
 
+	/* the regularisation's scale: the gravel's contacts (pairs and walls), not the bonds to
+	 * the beam (a stiff tack coat would hold every particle by it) */
 	for (int k = 0; k < d->nc; k++)
-		kmean += d->c[k].kn;
-	kmean /= d->nc > 0 ? d->nc : 1;
-	kreg = 1e-4 * kmean;
+		if (d->c[k].type == C_PAIR || d->c[k].type == C_WALL)
+			kmean += d->c[k].kn, nk++;
+	kmean /= nk > 0 ? nk : 1;
+	kreg = (tangent ? KREG_NEWTON : 1e-4) * kmean;
 	/* the beam */
 	{
 		const int *p = Ab->p, *ri = Ab->i;
@@ -286,30 +456,13 @@ static int assemble(struct tw_demc *d, int tangent)
 	}
 	/* contacts: Bᵀ C B, C = kn n nᵀ + ks (I - n nᵀ) */
 	for (int k = 0; k < d->nc && rc >= 0; k++) {
-		const struct cont *c = &d->c[k];
+		struct cont *c = &d->c[k];
 		int dof[18], m;
-		double B[3][18], C[3][3], CB[3][18], kn = c->kn, ks = c->ks;
+		double B[3][18], C[3][3], CB[3][18];
 
-		/* the tangent of a contact state: an open contact and a sliding one at the near
-		 * pairs' share of their stiffness (at none, a particle whose contacts have all
-		 * opened would be held by the regularisation alone, and the update diverges) */
-		if (tangent && c->type != C_BOND && !c->bonded) {
-			if (c->open)
-				kn *= NEAR_K, ks *= NEAR_K;
-			else if (c->slip)
-				ks *= NEAR_K;
-		}
-		/* a near pair (a gap at rest) is in the iteration matrix at part of its
-		 * stiffness: enough that a particle held only by it does not run away, little
-		 * enough that a particle free to move is not held back (the residual is exact) */
-		if (c->type != C_BOND && !c->bonded && c->fn0 <= 0 && !tangent)
-			kn *= NEAR_K, ks *= NEAR_K;
-		if (c->type == C_BOND && !c->bonded)
-			kn = ks = 1e-9 * c->kn;
+		contact_C(c, tangent, C);
+		c->kst = state_code(c);
 		m = contact_B(d, c, dof, B);
-		for (int a = 0; a < 3; a++)
-			for (int b = 0; b < 3; b++)
-				C[a][b] = (kn - ks) * c->n[a] * c->n[b] + (a == b ? ks : 0);
 		for (int a = 0; a < 3; a++)
 			for (int q = 0; q < m; q++)
 				CB[a][q] = C[a][0] * B[0][q] + C[a][1] * B[1][q] + C[a][2] * B[2][q];
@@ -321,11 +474,11 @@ static int assemble(struct tw_demc *d, int tangent)
 				if (dof[q] < 0 || dof[q] < dof[p])
 					continue;
 				v = B[0][p] * CB[0][q] + B[1][p] * CB[1][q] + B[2][p] * CB[2][q];
-				if (dof[q] == dof[p] && q != p)
-					v *= 1; /* same dof twice (never for distinct bodies) */
 				rc = tw_trip_add(&tr, dof[p], dof[q], v);
 			}
 		}
+		if (c->kr > 0 && rc >= 0)
+			rc = add_rolling_K(&tr, c, tangent);
 	}
 	/* regularisation: rattlers and free spins */
 	for (int i = 0; i < d->np && rc >= 0; i++)
@@ -385,8 +538,23 @@ static void crust_bond(struct tw_demc *d, struct cont *c, const struct tw_pconta
 	c->kn += c->kbn;
 	c->ks += c->kbs;
 	c->area = M_PI * rb * rb;
-	c->pb = c->bonded = 1;
+	c->pb = c->pbi = c->bonded = 1;
 	d->npb++;
+}
+
+/* The gravel's contact bonds (dem.bond_tensile_kPa, dem.bond_shear_kPa): every pair touching
+ * when the layer was made is bonded, over π r̄² (r̄ the smaller radius); the bond adds no
+ * stiffness (PFC's linear contact bond), it holds the contact in tension and from sliding. */
+static void contact_bond(struct tw_demc *d, struct cont *c, const struct tw_pcontact *q,
+			 const struct tw_cfg *cf)
+{
+	double rb = fmin(d->r[q->i], d->r[q->j]);
+
+	if ((cf->bond_sn <= 0 && cf->bond_ss <= 0) || q->fn <= 0)
+		return;
+	c->abond = M_PI * rb * rb;
+	c->cb0 = c->cb = c->bonded = 1;
+	d->ncb++;
 }
 
 /* ---- building ------------------------------------------------------------------------------ */
@@ -457,6 +625,8 @@ void tw_demc_destroy(struct tw_demc *d)
 	free(d->fc);
 	free(d->Fprev);
 	free(d->Gprev);
+	free(d->ut);
+	free(d->tmp2);
 	free(d->rest_u);
 	free(d->rest_rhs);
 	free(d->rest_c);
@@ -467,7 +637,20 @@ void tw_demc_destroy(struct tw_demc *d)
 	free(d);
 }
 
+static int create_on(struct tw_demc **out, struct tw_specimen *sp, struct tw_packing *given);
+
 int tw_demc_create(struct tw_demc **out, struct tw_specimen *sp)
+{
+	return create_on(out, sp, NULL);
+}
+
+int tw_demc_create_packed(struct tw_demc **out, struct tw_specimen *sp, struct tw_packing *pk)
+{
+	return create_on(out, sp, pk);
+}
+
+/* The composite on the packing given (taken over), or on the layer's cached packing. */
+static int create_on(struct tw_demc **out, struct tw_specimen *sp, struct tw_packing *given)
 {
 	struct tw_model *m = sp->model;
 	const struct tw_cfg *cf = &m->cfg;
@@ -486,7 +669,15 @@ int tw_demc_create(struct tw_demc **out, struct tw_specimen *sp)
 	d->mu = cf->friction;
 	d->mu_wall = cf->wall_friction;
 	d->mu_il = cf->il_friction;
-	rc = tw_packing_get(cf, sp->L, sp->W, sp->Hg, &d->pk);
+	d->roll_mu = cf->roll_mu;
+	d->debug_it = getenv("TCRIG_TWIN_DEBUG") && atoi(getenv("TCRIG_TWIN_DEBUG")) >= 2;
+	if (given) {
+		d->pk = *given;
+		memset(given, 0, sizeof(*given));
+		rc = 0;
+	} else {
+		rc = tw_packing_get(cf, sp->L, sp->W, sp->Hg, &d->pk);
+	}
 	if (rc < 0) {
 		free(d);
 		return rc;
@@ -568,6 +759,8 @@ int tw_demc_create(struct tw_demc **out, struct tw_specimen *sp)
 			c->ai = d->r[q->i];
 			c->aj = d->r[q->j];
 			tw_dem_contact_k(&probe, d->r[q->i], d->r[q->j], &c->kn, &c->ks);
+			c->rbar = d->r[q->i] * d->r[q->j] / (d->r[q->i] + d->r[q->j]);
+			contact_bond(d, c, q, cf);
 			crust_bond(d, c, q, cf, sp->Hg - shift);
 		} else {
 			int w = -(q->j + 1);
@@ -576,12 +769,15 @@ int tw_demc_create(struct tw_demc **out, struct tw_specimen *sp)
 			c->n[w >> 1] = (w & 1) ? 1 : -1;
 			c->ai = d->r[q->i];
 			tw_dem_contact_k(&probe, d->r[q->i], 0, &c->kn, &c->ks);
+			c->rbar = d->r[q->i];
 		}
+		/* rolling resistance of the gravel's contacts, pairs and mould walls */
+		c->kr = cf->roll_mu > 0 ? c->ks * c->rbar * c->rbar : 0;
 		/* the forces at rest are set by the compaction stress and gravity, not by the
 		 * modulus: a packing made at another modulus holds the same forces with slightly
 		 * different overlaps (10⁻³ of a radius), so they are kept as made */
-		c->fn0 = q->fn * fscale;
-		c->gap0 = q->gap;
+		c->fn0 = c->fn0r = q->fn * fscale;
+		c->gap0 = c->gap0r = q->gap;
 		/* the force at rest stored is on j (pairs) or on the particle (walls: the wall's
 		 * tangential force on the particle) */
 		for (int a = 0; a < 3; a++)
@@ -614,9 +810,9 @@ int tw_demc_create(struct tw_demc **out, struct tw_specimen *sp)
 			tw_dem_contact_k(&probe, d->r[i], 0, &c->kn, &c->ks);
 			c->fn0 = 0;
 		}
-		c->gap0 = g > 0 ? g : 0;
+		c->gap0 = c->gap0r = g > 0 ? g : 0;
 		/* the beam's weight at rest, as the lid carried it */
-		c->fn0 = lid[4 * i];
+		c->fn0 = c->fn0r = lid[4 * i];
 		for (int a = 0; a < 2; a++)
 			c->ft0[a] = lid[4 * i + 1 + a];
 		memcpy(c->ftc, c->ft0, sizeof(c->ftc));
@@ -632,19 +828,21 @@ int tw_demc_create(struct tw_demc **out, struct tw_specimen *sp)
 	d->fc = calloc((size_t)d->ndof, sizeof(double));
 	d->Fprev = calloc((size_t)d->ndof, sizeof(double));
 	d->Gprev = calloc((size_t)d->ndof, sizeof(double));
+	d->ut = calloc((size_t)d->ndof, sizeof(double));
+	d->tmp2 = calloc((size_t)d->ndof, sizeof(double));
 	for (int k = 0; k < AND_M; k++) {
 		d->dG[k] = calloc((size_t)d->ndof, sizeof(double));
 		d->dF[k] = calloc((size_t)d->ndof, sizeof(double));
 	}
-	if (!d->u || !d->R || !d->R0 || !d->du || !d->tmp || !d->fc || !d->Fprev || !d->Gprev ||
+	if (!d->u || !d->R || !d->R0 || !d->du || !d->tmp || !d->fc || !d->Fprev || !d->Gprev || !d->ut || !d->tmp2 ||
 	    !d->dF[AND_M - 1]) {
 		tw_demc_destroy(d);
 		return tc_err(-ENOMEM, "twin: out of memory");
 	}
 	if (!cf->quiet)
 		tc_info("twin: DEM composite: %d particles, %d contacts, %d bonds to the beam, "
-			"%d bonded pairs in the crust, %d unknowns",
-			d->np, d->nc, d->nb, d->npb, d->ndof);
+			"%d bonded pairs in the crust, %d gravel contact bonds, %d unknowns",
+			d->np, d->nc, d->nb, d->npb, d->ncb, d->ndof);
 	rc = assemble(d, 0);
 	if (rc < 0) {
 		tw_demc_destroy(d);
@@ -664,12 +862,18 @@ void tw_demc_reset(struct tw_demc *d)
 		struct cont *c = &d->c[k];
 		memcpy(c->ftc, c->ft0, sizeof(c->ftc));
 		memset(c->sc, 0, sizeof(c->sc));
-		if (c->pb && !c->bonded) {
+		memset(c->mrc, 0, sizeof(c->mrc));
+		memset(c->thc, 0, sizeof(c->thc));
+		c->fn0 = c->fn0r;
+		c->gap0 = c->gap0r;
+		if (c->pb && !c->pbi) {
 			c->kn += c->kbn;
 			c->ks += c->kbs;
 		}
-		if (c->pb)
-			c->bonded = 1;
+		c->pbi = c->pb;
+		c->cb = c->cb0;
+		if (c->type == C_PAIR)
+			c->bonded = c->pbi || c->cb;
 		if (c->type == C_BOND) {
 			c->bonded = 1;
 			c->kn = c->kn0;
@@ -678,6 +882,7 @@ void tw_demc_reset(struct tw_demc *d)
 		}
 	}
 	d->broken = 0;
+	d->cb_broken = 0;
 	d->max_bond_stress = 0;
 	d->worst_ratio = 0;
 	d->worst_t = 0;
@@ -712,7 +917,7 @@ static void rest_save(struct tw_demc *d)
 		d->rest_rhs = malloc((size_t)d->nbeq * sizeof(double));
 		d->rest_c = malloc((size_t)d->nc * sizeof(*d->c));
 	}
-	if (!d->rest_u || !d->rest_rhs || !d->rest_c || d->broken)
+	if (!d->rest_u || !d->rest_rhs || !d->rest_c || d->broken || d->cb_broken)
 		return; /* no cache: each reset solves */
 	memcpy(d->rest_u, d->u, (size_t)d->ndof * sizeof(double));
 	memcpy(d->rest_rhs, d->fd.rhs, (size_t)d->nbeq * sizeof(double));
@@ -900,10 +1105,315 @@ static void anderson_update(struct tw_demc *d, int hist)
 	}
 }
 
+/* A pair's own linear contact, without the crust's parallel bond beside it while that holds:
+ * its normal force (compression positive, tension while bonded) and tangential force. */
+static double pair_contact_part(const struct cont *c, double ft[3])
+{
+	double kn = c->kn - (c->pbi ? c->kbn : 0), ks = c->ks - (c->pbi ? c->kbs : 0);
+
+	for (int a = 0; a < 3; a++)
+		ft[a] = c->pbi ? c->ft0[a] - ks * c->s[a] : c->ft[a];
+	return c->pbi ? c->fn0 - kn * c->dne : c->fn;
+}
+
+static double norm3v(const double v[3])
+{
+	return sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+}
+
+/* A bond to the beam's or the crust's normal and shear stress at the last evaluation, over
+ * its strength's scale from the interlayer hooks (bonds to the beam only; b: their state). */
+static void bond_stress(const struct tw_demc *d, struct cont *c, double *sn, double *ss,
+			struct tc_bond_ctx *b, int *hooked)
+{
+	memset(b, 0, sizeof(*b));
+	*sn = -c->fn / c->area;
+	*ss = norm3v(c->ft) / c->area;
+	b->shear_disp_m = norm3v(c->s);
+	b->max_shear_m = fmax(c->smax, b->shear_disp_m);
+	b->T_C = d->sp->model->T0;
+	/* the interlayer hooks act on the bonds to the beam, not on the crust's */
+	*hooked = c->type == C_BOND && tw_interlayer_scale(d->sp->model, b);
+	if (*hooked) {
+		*sn /= b->strength_scale > 0 ? b->strength_scale : 1e-30;
+		*ss /= b->strength_scale > 0 ? b->strength_scale : 1e-30;
+	}
+}
+
+/* A bond to the beam breaks: the contact is frictional and compression only from now on,
+ * continuous with the force it carries (open where that is tension). */
+static void unbond_face(struct cont *c)
+{
+	c->bonded = 0;
+	if (c->fn > 0) {
+		c->fn0 = c->fn + c->kn * c->dne;
+	} else {
+		c->fn0 = 0;
+		c->gap0 = -c->dne;
+	}
+	if (c->fn > 0)
+		memcpy(c->ftc, c->ft, sizeof(c->ftc));
+	else
+		memset(c->ftc, 0, sizeof(c->ftc));
+	memcpy(c->sc, c->s, sizeof(c->sc));
+}
+
+/* Breaks, at the last evaluation, every bond loaded beyond its strength (the bonds to the
+ * beam and the crust's at their parallel bond's, a gravel contact bond at dem.bond_*: its
+ * contact's tension over bond_sn π r̄², its shear force over bond_ss π r̄²; a strength of 0
+ * never breaks). Returns how many broke. */
+static int break_bonds(struct tw_demc *d)
+{
+	const struct tw_cfg *cf = &d->sp->model->cfg;
+	int nb = 0;
+
+	for (int k = 0; k < d->nc; k++) {
+		struct cont *c = &d->c[k];
+		struct tc_bond_ctx b;
+		double sn, ss, ft[3], fn;
+		int hooked;
+
+		if (!c->bonded)
+			continue;
+		if (c->type == C_BOND) {
+			bond_stress(d, c, &sn, &ss, &b, &hooked);
+			if (sn > cf->pb_sn || ss > cf->pb_ss) {
+				unbond_face(c);
+				d->broken++, nb++;
+			}
+			continue;
+		}
+		/* a pair: its contact bond, the crust's parallel bond beside it */
+		fn = pair_contact_part(c, ft);
+		if (c->cb && ((cf->bond_sn > 0 && -fn > cf->bond_sn * c->abond) ||
+			      (cf->bond_ss > 0 && norm3v(ft) > cf->bond_ss * c->abond))) {
+			c->cb = 0;
+			d->cb_broken++, nb++;
+		}
+		if (c->pbi) {
+			bond_stress(d, c, &sn, &ss, &b, &hooked);
+			if (sn > cf->pb_sn || ss > cf->pb_ss) {
+				/* the crust's bond breaks: its contact is left, as it was */
+				c->pbi = 0;
+				c->kn -= c->kbn;
+				c->ks -= c->kbs;
+				d->broken++, nb++;
+			}
+		}
+		if (!c->pbi && !c->cb) {
+			/* its last bond gone: the linear contact goes on frictional from the force
+			 * it carries (the limit applies from the next evaluation) */
+			c->bonded = 0;
+			memcpy(c->ftc, ft, sizeof(c->ftc));
+			memcpy(c->sc, c->s, sizeof(c->sc));
+		}
+	}
+	return nb;
+}
+
+/* Commits the contacts' state at the end of a step: the interlayer hooks' stiffness of the
+ * bonds to the beam from the next step, the largest stress a bond to the beam or the crust
+ * has carried, each contact's tangential force and slip and its rolling moment and rotation. */
+static void commit_contacts(struct tw_demc *d)
+{
+	for (int k = 0; k < d->nc; k++) {
+		struct cont *c = &d->c[k];
+
+		if (c->bonded && (c->type == C_BOND || c->pbi)) {
+			struct tc_bond_ctx b;
+			double sn, ss;
+			int hooked;
+
+			bond_stress(d, c, &sn, &ss, &b, &hooked);
+			c->smax = b.max_shear_m;
+			if (hooked) {
+				c->kn = c->kn0 * b.kn_scale;
+				c->ks = c->ks0 * b.ks_scale;
+			}
+			if (sn > d->max_bond_stress)
+				d->max_bond_stress = sn;
+			if (ss > d->max_bond_stress)
+				d->max_bond_stress = ss;
+		}
+		memcpy(c->ftc, c->ft, sizeof(c->ftc));
+		memcpy(c->sc, c->s, sizeof(c->sc));
+		memcpy(c->mrc, c->mr, sizeof(c->mrc));
+		memcpy(c->thc, c->th, sizeof(c->thc));
+	}
+}
+
+/* The residual's size for the line search: its forces' and its moments over the particles'
+ * radii, in one Euclidean norm, at the last residual. */
+static double merit(const struct tw_demc *d)
+{
+	double s = 0;
+
+	for (int i = 0; i < d->np; i++)
+		for (int k = 0; k < 6; k++) {
+			double v = d->R[6 * i + k] / (k < 3 ? 1 : d->r[i]);
+			s += v * v;
+		}
+	for (int e = 6 * d->np; e < d->ndof; e++)
+		s += d->R[e] * d->R[e];
+	return sqrt(s);
+}
+
+/* Whether some contact's state differs from the one K's tangent was made for. */
+static int state_changed(const struct tw_demc *d)
+{
+	for (int k = 0; k < d->nc; k++)
+		if (state_code(&d->c[k]) != d->c[k].kst)
+			return 1;
+	return 0;
+}
+
+/* TCRIG_TWIN_DEBUG=2: each Newton update's ratio, merit, step length, and the contacts'
+ * states it ends in. */
+static void debug_iteration(const struct tw_demc *d, int it, double ratio, double m, double a)
+{
+	int n[4] = {0, 0, 0, 0}, ch = 0;
+
+	for (int k = 0; k < d->nc; k++) {
+		const struct cont *c = &d->c[k];
+
+		n[c->bonded ? 3 : c->open ? 0 : 1 + c->slip]++;
+		ch += state_code(c) != c->kst;
+	}
+	fprintf(stderr,
+		"twin: dem   update %d: ratio %.3e, merit %.3e, step %.4g; open %d, stick %d, "
+		"slip %d, bonded %d; %d changed state\n",
+		it, ratio, m, a, n[0], n[1], n[2], n[3], ch);
+}
+
+/* The fixed point u ← u + K⁻¹ R(u) on the matrix at rest, with Anderson mixing
+ * (dem_tangent = 0). Returns the updates; *ratio: the ratio u ends with. */
+static int solve_fixed_point(struct tw_demc *d, double *ratio)
+{
+	const struct tw_cfg *cf = &d->sp->model->cfg;
+	int it, hist = 0, rc;
+
+	if (d->tangent) {
+		rc = assemble(d, 0);
+		if (rc < 0)
+			return rc;
+		d->tangent = 0;
+		d->refactors++;
+	}
+	for (it = 0;; it++) {
+		*ratio = residual(d, d->u, d->R);
+		if (*ratio < cf->dem_tol && it > 0) {
+			rc = break_bonds(d);
+			if (rc == 0)
+				break;
+			hist = 0; /* a new problem: the history is another's */
+			*ratio = residual(d, d->u, d->R);
+		}
+		if (it >= cf->dem_max_iter)
+			break;
+		rc = tw_sp_solve(&d->K, d->R, d->du);
+		if (rc < 0)
+			return rc;
+		anderson_update(d, hist++);
+	}
+	return it;
+}
+
+/* The slope of the energy along the update du from u, at u + a du, with the contacts'
+ * limits held (a Tresca problem: its energy is convex) */
+static double slope(struct tw_demc *d, double a)
+{
+	for (int q = 0; q < d->ndof; q++)
+		d->ut[q] = d->u[q] + a * d->du[q];
+	d->lag = 1;
+	(void)residual(d, d->ut, d->tmp2);
+	d->lag = 0;
+	return -dot(d->tmp2, d->du, d->ndof);
+}
+
+/* The step along du that minimises the energy of the contacts with their friction and
+ * rolling limits held at u's (convex along the line: its slope rises): the full step while
+ * the energy still falls there, else regula falsi on the slope, bracketed, a few times. */
+static double line_search(struct tw_demc *d)
+{
+	double a = 0, ga = -dot(d->R, d->du, d->ndof), b = 1, gb, x = 1;
+
+	if (!(ga < 0))
+		return 1;
+	gb = slope(d, 1);
+	if (gb <= 0)
+		return 1;
+	for (int k = 0; k < NEWTON_CUTS; k++) {
+		double gx;
+
+		x = a - ga * (b - a) / (gb - ga);
+		gx = slope(d, x);
+		if (fabs(gx) < 1e-3 * fabs(ga))
+			break;
+		if (gx < 0)
+			a = x, ga = gx;
+		else
+			b = x, gb = gx;
+	}
+	return x;
+}
+
+/* Semismooth Newton on the contacts' states (dem_tangent = 1): each update solves the
+ * tangent of the state the residual found (refactored whenever a contact has changed state:
+ * opened, closed, started or stopped sliding or rolling, lost its bond) and is cut back by
+ * halves while it does not lower the residual (merit), at most NEWTON_CUTS times. At the
+ * tolerance the bonds loaded beyond their strength break and the iteration goes on from
+ * there. Returns the updates; *ratio: the ratio u ends with. */
+static int solve_newton(struct tw_demc *d, double *ratio)
+{
+	const struct tw_cfg *cf = &d->sp->model->cfg;
+	int it = 0, rc;
+	double m0;
+
+	*ratio = residual(d, d->u, d->R);
+	m0 = merit(d);
+	for (;;) {
+		double alpha = 1, m1 = m0, r1 = *ratio;
+
+		if (*ratio < cf->dem_tol && it > 0) {
+			rc = break_bonds(d);
+			if (rc == 0)
+				break;
+			*ratio = residual(d, d->u, d->R);
+			m0 = merit(d);
+			continue;
+		}
+		if (it >= cf->dem_max_iter)
+			break;
+		if (!d->tangent || state_changed(d)) {
+			rc = assemble(d, 1);
+			if (rc < 0)
+				return rc;
+			d->tangent = 1;
+			d->refactors++;
+		}
+		rc = tw_sp_solve(&d->K, d->R, d->du);
+		if (rc < 0)
+			return rc;
+		it++;
+		alpha = line_search(d);
+		for (int q = 0; q < d->ndof; q++)
+			d->ut[q] = d->u[q] + alpha * d->du[q];
+		r1 = residual(d, d->ut, d->R);
+		m1 = merit(d);
+		d->cuts += alpha < 1;
+		if (d->debug_it)
+			debug_iteration(d, it, r1, m1, alpha);
+		memcpy(d->u, d->ut, (size_t)d->ndof * sizeof(double));
+		*ratio = r1;
+		m0 = m1;
+	}
+	return it;
+}
+
 int tw_demc_solve(struct tw_demc *d, double t, double dt)
 {
 	const struct tw_cfg *cf = &d->sp->model->cfg;
-	int it, hist = 0, rc = 0, rest = d->at_reset;
+	int it;
 	double ratio = NAN;
 
 	(void)dt;
@@ -916,84 +1426,12 @@ int tw_demc_solve(struct tw_demc *d, double t, double dt)
 		note_step(d, t, d->rest_it, d->last_ratio);
 		return d->rest_it;
 	}
-	if (rest && d->tangent) {
-		/* the state at rest from the matrix at rest, whatever ran before */
-		rc = assemble(d, 0);
-		if (rc < 0)
-			return rc;
-		d->tangent = 0;
-	}
 	/* it counts the updates of u; the ratio (and the contacts' state committed below) is
 	 * always that of the u the step ends with */
-	for (it = 0;; it++) {
-		ratio = residual(d, d->u, d->R);
-		if ((ratio < cf->dem_tol && it > 0) || it >= cf->dem_max_iter)
-			break;
-		if (it == 0 && !rest && cf->dem_tangent) {
-			/* the tangent of the state the last step committed, which the increment
-			 * starts from (contacts opened or sliding since the state at rest) */
-			rc = assemble(d, 1);
-			if (rc < 0)
-				return rc;
-			d->tangent = 1;
-			d->refactors++;
-		}
-		rc = tw_sp_solve(&d->K, d->R, d->du);
-		if (rc < 0)
-			return rc;
-		anderson_update(d, hist++);
-	}
-	/* commit the contacts' state */
-	for (int k = 0; k < d->nc; k++) {
-		struct cont *c = &d->c[k];
-
-		if (c->bonded) {
-			double ft = sqrt(c->ft[0] * c->ft[0] + c->ft[1] * c->ft[1] +
-					 c->ft[2] * c->ft[2]);
-			double sn = -c->fn / c->area, ss = ft / c->area;
-			struct tc_bond_ctx b = {0};
-
-			b.shear_disp_m = sqrt(c->s[0] * c->s[0] + c->s[1] * c->s[1] +
-					      c->s[2] * c->s[2]);
-			c->smax = b.max_shear_m = fmax(c->smax, b.shear_disp_m);
-			b.T_C = d->sp->model->T0;
-			/* the interlayer hooks act on the bonds to the beam, not on the crust's */
-			if (c->type == C_BOND && tw_interlayer_scale(d->sp->model, &b)) {
-				/* the hooks' stiffness from the next increment, strength now */
-				c->kn = c->kn0 * b.kn_scale;
-				c->ks = c->ks0 * b.ks_scale;
-				sn /= b.strength_scale > 0 ? b.strength_scale : 1e-30;
-				ss /= b.strength_scale > 0 ? b.strength_scale : 1e-30;
-			}
-			if (sn > d->max_bond_stress)
-				d->max_bond_stress = sn;
-			if (ss > d->max_bond_stress)
-				d->max_bond_stress = ss;
-			if (c->pb && (sn > cf->pb_sn || ss > cf->pb_ss)) {
-				/* a crust pair's bond breaks: its contact is left, as it was */
-				c->bonded = 0;
-				c->kn -= c->kbn;
-				c->ks -= c->kbs;
-				for (int a = 0; a < 3; a++) {
-					c->ftc[a] = c->ft0[a] - c->ks * c->s[a];
-					c->sc[a] = c->s[a];
-				}
-				d->broken++;
-				continue;
-			}
-			if (sn > cf->pb_sn || ss > cf->pb_ss) {
-				c->bonded = 0; /* broken: a frictional contact from now on */
-				c->fn0 = c->fn > 0 ? c->fn : 0;
-				c->gap0 = 0;
-				memset(c->ftc, 0, sizeof(c->ftc));
-				memcpy(c->sc, c->s, sizeof(c->sc));
-				d->broken++;
-				continue;
-			}
-		}
-		memcpy(c->ftc, c->ft, sizeof(c->ftc));
-		memcpy(c->sc, c->s, sizeof(c->sc));
-	}
+	it = cf->dem_tangent ? solve_newton(d, &ratio) : solve_fixed_point(d, &ratio);
+	if (it < 0)
+		return it;
+	commit_contacts(d);
 	d->last_ratio = ratio;
 	note_step(d, t, it, ratio);
 	if (getenv("TCRIG_TWIN_DEBUG"))
@@ -1053,11 +1491,19 @@ void tw_demc_wall_balance(const struct tw_demc *d, double wall[6], double nodes[
 	}
 }
 
+void tw_demc_gravel_bonds(const struct tw_demc *d, int *made, int *broken)
+{
+	*made = d->ncb;
+	*broken = d->cb_broken;
+}
+
 void tw_demc_info(const struct tw_demc *d, struct tc_twin_info *info)
 {
 	info->particles = d->np;
 	info->porosity = d->pk.porosity;
 	info->bonds = d->nb;
+	info->gravel_bonds = d->ncb;
+	info->gravel_bonds_broken = d->cb_broken;
 	info->zones = d->fd.nzone;
 	info->worst_ratio = d->worst_ratio;
 	info->mech_steps = (int)d->run_steps;

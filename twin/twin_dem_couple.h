@@ -11,6 +11,10 @@
 struct tw_demc;
 
 int tw_demc_create(struct tw_demc **d, struct tw_specimen *sp);
+/* The same on a packing of the caller's (taken over: *pk is left empty), laid under the
+ * beam's face as the layer's packing is (its highest particle's top at the face): for the
+ * tests of regular packings. */
+int tw_demc_create_packed(struct tw_demc **d, struct tw_specimen *sp, struct tw_packing *pk);
 void tw_demc_destroy(struct tw_demc *d);
 void tw_demc_reset(struct tw_demc *d);
 /* Equilibrium for the beam's current eigenstrains (in its fd's eps); returns iterations. */
@@ -19,6 +23,9 @@ struct tw_fd *tw_demc_fd(struct tw_demc *d);
 /* The DEM composite of a specimen (twin_mech.c), or NULL: for the tests of its coupling. */
 struct tw_demc *tw_mech_dem(const struct tw_specimen *sp);
 void tw_demc_info(const struct tw_demc *d, struct tc_twin_info *info);
+/* The gravel's contact bonds (dem.bond_*): made when the layer was, and broken since the
+ * last reset. */
+void tw_demc_gravel_bonds(const struct tw_demc *d, int *made, int *broken);
 int tw_demc_vtk(const struct tw_demc *d, const char *path);
 /* The coupled solve's normal contact law: the force (N, compression positive) of a contact
  * holding fn0 at rest (or open by gap0 there), of stiffness kn, whose ends have moved apart by

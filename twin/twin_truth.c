@@ -81,6 +81,8 @@ static void twin_truth_solve(void *st, struct tc_truth_solve *s)
 	s->mean_iterations = info.mean_iterations;
 	s->tolerance = info.tolerance;
 	s->max_iterations = info.max_iterations;
+	s->gravel_bonds = info.gravel_bonds;
+	s->gravel_bonds_broken = info.gravel_bonds_broken;
 }
 
 const struct tc_truth_ops tc_truth_twin = {
