@@ -633,9 +633,23 @@ class DemSolveConvergence(TempDirTest):
         # one update at least, and no more at a ratio met at once
         self.assertEqual(s["mean_iterations"], 1.0)
 
+    def test_the_gravel_s_contact_bonds_are_counted(self):
+        self.edit("twin.conf", "bond_tensile_kPa = 0.0;", "bond_tensile_kPa = 1.0;")
+        self.edit("twin.conf", "bond_shear_kPa = 0.0;", "bond_shear_kPa = 1.0;")
+        b = json.loads(self.twin("--json").stdout)["gravel_bonds"]
+        # every pair touching in the packing at rest is bonded; 1 kPa over π r̄² is about
+        # the contact forces' own size, so some break as the beam contracts
+        self.assertGreater(b["made"], 500)
+        self.assertGreater(b["broken"], 0)
+        self.assertEqual(b["intact"] + b["broken"], b["made"])
+        self.assertIn("DEM: %d gravel contact bonds, %d intact, %d broken"
+                      % (b["made"], b["intact"], b["broken"]), self.twin().stdout)
+
     def test_the_session_s_twin_group_carries_the_solve(self):
         self.edit("twin.conf", "size_cut_mm = 9.5;", "size_cut_mm = 13.2;")
         self.edit("twin.conf", "dem_max_iterations = 40;", "dem_max_iterations = 3;")
+        self.edit("twin.conf", "bond_tensile_kPa = 0.0;", "bond_tensile_kPa = 100.0;")
+        self.edit("twin.conf", "bond_shear_kPa = 0.0;", "bond_shear_kPa = 100.0;")
         out = self.path("s.h5")
         p = run(["run", "--sim", "--speed", "max", "--final", "0", "-o", out, "-c", self.rig],
                 check=0, timeout=300, env={"TCRIG_CACHE": self.cache})
@@ -650,3 +664,5 @@ class DemSolveConvergence(TempDirTest):
         self.assertLessEqual(a["solve_mean_iterations"], 3.0)
         self.assertTrue(0 <= a["solve_worst_ratio_t_s"] <= 7 * 3600 + 1, a)
         self.assertIn("above the unbalanced-force ratio 1e-05; worst", p.stderr)
+        self.assertGreater(a["gravel_bonds"], 500)
+        self.assertTrue(0 <= a["gravel_bonds_broken"] <= a["gravel_bonds"], a)
