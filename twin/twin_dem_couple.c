@@ -17,22 +17,28 @@
  *    carry a parallel bond of the crust's modulus beside their linear contact (crust_bond).
  *  - Gravel: linear contacts (kn = E* π r̄²/(r1 + r2), ks = kn/κ, friction), the mould's rigid
  *    bottom and side walls with friction; the packing's own contact forces are its state of
- *    stress at rest, kept.
+ *    stress at rest, kept. Rolling resistance (dem.rolling_friction, PFC's rrlinear) on pairs
+ *    and walls: kr = ks R̄² on the relative bend rotation, capped at μr R̄ Fn. Contact bonds
+ *    (dem.bond_*, PFC's linear contact bond) on every pair touching at rest: tension carried,
+ *    no sliding, broken for good at bond_sn π r̄² in tension or bond_ss π r̄² in shear
+ *    (r̄ = min(r1, r2)), frictional after.
  *  - The effects' particle hooks (gravel_contraction, pore_freeze): each particle's radius
  *    changes by ΔR = ε(T) R at the temperature of its centre, as PFC's thermal option does; a
  *    contact's normal force changes by kn times the growth of its particles (ΔR_i + ΔR_j, or
  *    ΔR_i on a wall or the beam's face). The stiffnesses and lever arms stay those at rest
  *    (ΔR/R is 10⁻⁴: the change they would make is of that order against the force's).
  *  - Solution: small displacements about the packing at rest; the unknowns are the particles'
- *    translations and rotations and the beam's grid-point displacements. The stiffness of the
- *    sticking contact network and the beam is factored once (CHOLMOD); each increment iterates
- *    u ← u + K⁻¹ R(u) on the exact residual (opening, sliding, bond breakage), accelerated by
- *    Anderson mixing, to an unbalanced-force ratio (mean unbalanced force over mean contact
- *    force, PFC's `ratio`, docs/twin-dem.md); each step after the state at rest starts by
- *    refactoring the tangent of the contact state the last step left (dem_tangent). A step
- *    left above dem_tolerance at dem_max_iterations is counted and reported (tw_demc_info).
- *    TCRIG_TWIN_DEBUG=1 prints each step's iterations and ratio. The state at rest is solved
- *    once and restored by later resets.
+ *    translations and rotations and the beam's grid-point displacements. The residual R(u) is
+ *    exact (opening, sliding, rolling at the cap, bond breakage). dem_tangent = 0: the fixed
+ *    point u ← u + K⁻¹ R(u) on the stiffness at rest (CHOLMOD, factored once), Anderson
+ *    mixing. dem_tangent = 1: semismooth Newton, K the tangent of the contacts' current
+ *    states, refactored (numerically) when a state changes, the update scaled by a line
+ *    search on the energy with the friction and rolling limits held. Either stops at an
+ *    unbalanced-force ratio (mean unbalanced force over mean contact force, PFC's `ratio`,
+ *    docs/twin-dem.md) below dem_tolerance with no bond beyond its strength (those that are
+ *    break, and the iteration goes on), or at dem_max_iterations; such a step is counted and
+ *    reported (tw_demc_info). TCRIG_TWIN_DEBUG=1 prints each step's iterations and ratio, 2
+ *    each update's. The state at rest is solved once and restored by later resets.
  */
 #include "twin_dem_couple.h"
 
@@ -119,6 +125,7 @@ struct tw_demc {
 	double *ut, *tmp2; /* a trial u and its residual (the line search) */
 	double roll_mu;
 	int lag;	/* the contacts' limits held at the last exact evaluation's */
+	int stale;	/* since the reset: K's tangent is not known to be the contacts' */
 	int debug_it;	/* TCRIG_TWIN_DEBUG=2: each update to stderr */
 	double last_ratio, worst_ratio;
 	/* the solve's convergence since the last reset (the state at rest is step 0) */
@@ -889,6 +896,7 @@ void tw_demc_reset(struct tw_demc *d)
 	d->worst_step = 0;
 	d->run_steps = d->run_unconverged = d->run_iterations = 0;
 	d->at_reset = 1;
+	d->stale = 1; /* a run repeats the last: its first update refactors as the last's did */
 }
 
 /* The solve at rest again, if nothing it depends on has changed: 1 if restored. */
@@ -1384,11 +1392,12 @@ static int solve_newton(struct tw_demc *d, double *ratio)
 		}
 		if (it >= cf->dem_max_iter)
 			break;
-		if (!d->tangent || state_changed(d)) {
+		if (!d->tangent || d->stale || state_changed(d)) {
 			rc = assemble(d, 1);
 			if (rc < 0)
 				return rc;
 			d->tangent = 1;
+			d->stale = 0;
 			d->refactors++;
 		}
 		rc = tw_sp_solve(&d->K, d->R, d->du);

@@ -21,7 +21,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 
 # seconds each took on the 2-core machine, two at a time: the order to start them in
 LONGEST = {
-    "test_diagnose": 223, "test_twin": 200, "test_monitor": 96, "test_regress": 57,
+    "test_diagnose": 223, "test_twin": 220, "test_monitor": 96, "test_regress": 57,
     "test_adding_an_effect": 33, "test_spine": 32, "test_chamber": 30, "test_can": 29,
     "test_soak_short": 35, "test_survive_clients": 35, "test_readme_walkthrough": 17,
     "test_watch": 15, "test_inputs_honest": 27, "test_twin_inputs": 24, "test_data_safety": 12,

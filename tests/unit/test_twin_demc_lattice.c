@@ -29,9 +29,9 @@
 #include "../../core/core.h"
 #include "../../twin/twin_dem_couple.h"
 
-#define RAD 5e-3     /* the spheres' radius, m */
-#define PITCH 2.4e-2 /* the columns' spacing: no contact between them */
-#define GRADES 8     /* the gaps under the open columns: gap/8, 2 gap/8, ... gap */
+#define RAD    5e-3   /* the spheres' radius, m */
+#define PITCH  2.4e-2 /* the columns' spacing: no contact between them */
+#define GRADES 8      /* the gaps under the open columns: gap/8, 2 gap/8, ... gap */
 
 static struct tc_config cfg;
 static struct tc_twin_model *tw;
@@ -65,8 +65,8 @@ static int setup(void **state)
 	sp = composite_sp(tw);
 	m = (struct tw_model *)tw;
 	m->cfg.il_modulus = m->cfg.pb_modulus = 1e12; /* a stiff tack coat */
-	weight = cfg.mixture.density_kg_m3 * 9.81 * m->cfg.beam[0] * m->cfg.beam[1] *
-		 m->cfg.beam[2];
+	weight =
+	    cfg.mixture.density_kg_m3 * 9.81 * m->cfg.beam[0] * m->cfg.beam[1] * m->cfg.beam[2];
 	return sp ? 0 : -1;
 }
 
@@ -105,8 +105,8 @@ static int lattice(struct tw_packing *p, int layers, double gap)
 			p->x[3 * i + 2] = RAD + 2 * RAD * l + gap;
 			p->r[i] = RAD;
 			if (l == 0) { /* the floor */
-				p->c[k] = (struct tw_pcontact){.i = i, .j = -5, .fn = open ? 0 : w,
-							       .gap = open ? g : 0};
+				p->c[k] = (struct tw_pcontact){
+				    .i = i, .j = -5, .fn = open ? 0 : w, .gap = open ? g : 0};
 				k++;
 			}
 			if (l + 1 < layers) {
