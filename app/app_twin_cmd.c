@@ -309,6 +309,10 @@ static void print_human(const struct tc_config *cfg, const struct tc_twin_info *
 		       100 * info->fines_fraction, info->porosity_interior, info->porosity,
 		       info->wall_band_mm, info->coordination, info->coordination_mech,
 		       info->rattlers);
+		if (info->gravel_bonds > 0)
+			printf("  DEM: %d gravel contact bonds, %d intact, %d broken\n",
+			       info->gravel_bonds, info->gravel_bonds - info->gravel_bonds_broken,
+			       info->gravel_bonds_broken);
 		printf("  DEM solve: %d mechanics steps, %.1f iterations a step on average (at most "
 		       "%d); %d step%s ended above the unbalanced-force ratio %.2g; worst ratio %.2g "
 		       "at t = %.0f s (step %d)\n",
@@ -399,8 +403,15 @@ static void print_json(const struct tc_config *cfg, const struct tc_twin_info *i
 	json_object_set_new(o, "R", isfinite(res->R) ? json_real(res->R) : json_null());
 	json_object_set_new(o, "particles", json_integer(info->particles));
 	if (info->gravel == TC_GRAVEL_DEM) {
+		json_t *b = json_object();
+
 		json_object_set_new(o, "solve", solve_json(info));
 		json_object_set_new(o, "packing", packing_json(info));
+		json_object_set_new(b, "made", json_integer(info->gravel_bonds));
+		json_object_set_new(b, "intact",
+				    json_integer(info->gravel_bonds - info->gravel_bonds_broken));
+		json_object_set_new(b, "broken", json_integer(info->gravel_bonds_broken));
+		json_object_set_new(o, "gravel_bonds", b);
 	}
 	json_object_set_new(o, "wall_s", json_real(res->wall_s));
 	s = json_dumps(o, JSON_REAL_PRECISION(8));

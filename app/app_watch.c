@@ -531,6 +531,8 @@ static void record_twin_solve(struct tc_watch *w, const struct tc_truth_solve *s
 			     s->skeleton_porosity_interior);
 	tc_run_set_twin_attr(w->run, "packing_coordination", s->coordination);
 	tc_run_set_twin_attr(w->run, "packing_coordination_mechanical", s->coordination_mech);
+	tc_run_set_twin_attr(w->run, "gravel_bonds", (double)s->gravel_bonds);
+	tc_run_set_twin_attr(w->run, "gravel_bonds_broken", (double)s->gravel_bonds_broken);
 }
 
 static void on_finish(void *ctx)

@@ -120,6 +120,7 @@ struct tc_truth_solve {
 	 * its interior with the fines phase, the sphere skeleton's, the coordination and the
 	 * mechanical coordination */
 	double porosity_interior, skeleton_porosity_interior, coordination, coordination_mech;
+	int gravel_bonds, gravel_bonds_broken; /* the gravel's contact bonds: made, broken */
 };
 
 struct tc_truth_ops {

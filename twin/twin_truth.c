@@ -85,6 +85,8 @@ static void twin_truth_solve(void *st, struct tc_truth_solve *s)
 	s->skeleton_porosity_interior = info.porosity_interior;
 	s->coordination = info.coordination;
 	s->coordination_mech = info.coordination_mech;
+	s->gravel_bonds = info.gravel_bonds;
+	s->gravel_bonds_broken = info.gravel_bonds_broken;
 }
 
 const struct tc_truth_ops tc_truth_twin = {
