@@ -1,8 +1,8 @@
 /*
  * test_twin_demc_lattice.c - the DEM composite's coupled solve (twin_dem_couple.c) against
  * closed forms, on regular packings laid under a rigid beam (its modulus 10⁷ MPa, the tack
- * coat's 10⁶ MPa: both stiff beside the gravel's contacts) and loaded by a force on the
- * beam's bottom face:
+ * coat's 10⁶ MPa; the coarse bond to the face is then the coat's small spheres' contacts in
+ * mean field, in series with the columns) and loaded by a force on the beam's bottom face:
  *  - compression: columns of two bonded spheres on the mould's floor; the beam's settlement
  *    is that of the columns' contacts in series (pair, floor), the columns in parallel;
  *  - shear with rolling resistance: one layer of spheres; each sphere is held by the face's
@@ -122,6 +122,18 @@ static int lattice(struct tw_packing *p, int layers, double gap)
 	return ncol;
 }
 
+/* The normal stiffness of the coarse-grained bond from a sphere of radius r touching the beam's
+ * face to the face (tw_demc_coarse_bond: the coat's mean field, bounded by its small spheres'
+ * contacts however stiff the coat's material), in series with the columns. */
+static double face_kn(double r)
+{
+	struct tw_model *m = (struct tw_model *)tw;
+	struct tw_demc_bond b;
+
+	assert_int_equal(tw_demc_coarse_bond(&m->cfg, r, 0, &b), 1);
+	return b.kn_c;
+}
+
 static void stiffnesses(double r1, double r2, double *kn, double *ks)
 {
 	struct tw_dem probe;
@@ -183,7 +195,7 @@ static void a_bonded_lattice_settles_as_its_contacts_in_series(void **state)
 	stiffnesses(RAD, RAD, &knp, &ksp);
 	stiffnesses(RAD, 0, &knw, &ksw);
 	u = load(d, 2, F, &it, &ratio);
-	expect = F / ncol * (1 / knp + 1 / knw);
+	expect = F / ncol * (1 / knp + 1 / knw + 1 / face_kn(RAD));
 	assert_true(ratio < 1e-5);
 	print_message("settlement %.6e expected %.6e\n", u, expect);
 	assert_near(u, expect, 2e-3 * fabs(expect));
@@ -247,7 +259,7 @@ static void the_newton_solve_follows_contacts_that_close(void **state)
 	(void)state;
 	d = build(1, gap, &ncol);
 	stiffnesses(RAD, 0, &knw, &ksw);
-	k = knw;
+	k = 1 / (1 / knw + 1 / face_kn(RAD));
 	/* a settlement of 2 gaps: every gap closed, each column pressed by 2 gap less its own */
 	{
 		int nx = (int)(sp->L / PITCH), ny = (int)(sp->W / PITCH);
@@ -266,7 +278,7 @@ static void the_newton_solve_follows_contacts_that_close(void **state)
 	 * to the solve's round-off, where the ratio's 10⁻⁵ alone allows 10⁻³ of it */
 	assert_true(it <= 4);
 	assert_near(u, expect, 2e-4 * fabs(expect));
-	m->cfg.dem_tangent = 1;
+	m->cfg.dem_tangent = 0;
 	tw_demc_destroy(d);
 }
 
