@@ -227,35 +227,38 @@ struct tw_param_entry {
 	size_t off; /* of the double in struct tw_cfg */
 	double scale, lo, hi;
 	int own_model;
+	int also_shear; /* dem.bond_strength_kPa: sets the bonds' shear strength to the same */
 };
 
 static const struct tw_param_entry tw_params[] = {
-	{"dem.contact_modulus_MPa", offsetof(struct tw_cfg, contact_modulus), 1e6, 1, 1e5, 0},
-	{"interlayer.thickness_mm", offsetof(struct tw_cfg, il_thickness), 1e-3, 0.05, 10, 0},
-	{"interlayer.pb_modulus_MPa", offsetof(struct tw_cfg, pb_modulus), 1e6, 1, 1e5, 0},
-	{"interlayer.coverage", offsetof(struct tw_cfg, il_coverage), 1, 0.02, 1, 0},
+	{"dem.contact_modulus_MPa", offsetof(struct tw_cfg, contact_modulus), 1e6, 1, 1e5, 0, 0},
+	{"interlayer.thickness_mm", offsetof(struct tw_cfg, il_thickness), 1e-3, 0.05, 10, 0, 0},
+	{"interlayer.pb_modulus_MPa", offsetof(struct tw_cfg, pb_modulus), 1e6, 1, 1e5, 0, 0},
+	{"interlayer.coverage", offsetof(struct tw_cfg, il_coverage), 1, 0.02, 1, 0, 0},
 	/* RIG.md: the coat is sprayed ±1 cm over the contact area */
-	{"interlayer.penetration_mm", offsetof(struct tw_cfg, crust_h), 1e-3, 0, 10, 0},
+	{"interlayer.penetration_mm", offsetof(struct tw_cfg, crust_h), 1e-3, 0, 10, 0, 0},
 	/* from unbound (the gravel's 280 MPa) to a lean bitumen-bound macadam at low
 	 * temperature (README: the bound crust) */
-	{"interlayer.crust_modulus_MPa", offsetof(struct tw_cfg, crust_E), 1e6, 280, 2000, 0},
+	{"interlayer.crust_modulus_MPa", offsetof(struct tw_cfg, crust_E), 1e6, 280, 2000, 0, 0},
 	/* the continuum gravel's modulus under the bonded beam: from RIG.md's triaxial-level
 	 * 280 MPa to ten times it (a compacted crushed stone's small-strain, interlocked
 	 * stiffness; README: the calibration) */
-	{"gravel.E_MPa", offsetof(struct tw_cfg, g_E), 1e6, 280, 2800, 1},
+	{"gravel.E_MPa", offsetof(struct tw_cfg, g_E), 1e6, 280, 2800, 1, 0},
 	/* granular layers' resilient Poisson ratios */
-	{"gravel.nu", offsetof(struct tw_cfg, g_nu), 1, 0.15, 0.45, 1},
+	{"gravel.nu", offsetof(struct tw_cfg, g_nu), 1, 0.15, 0.45, 1, 0},
 	/* the compacted layer's cross-anisotropy, E_v/E_h, from 1 (isotropic) to 10: compacted
 	 * unbound aggregate bases are stiffer vertically than horizontally and in shear
 	 * (Tutumluer and Thompson, TRR 1577, 1997; README: the calibration) */
-	{"gravel.Ev_ratio", offsetof(struct tw_cfg, g_Ev_ratio), 1, 1, 10, 1},
-	{"mould.wall_friction", offsetof(struct tw_cfg, wall_friction), 1, 0, 2, 0},
-	{"dem.friction", offsetof(struct tw_cfg, friction), 1, 0.01, 2, 0},
+	{"gravel.Ev_ratio", offsetof(struct tw_cfg, g_Ev_ratio), 1, 1, 10, 1, 0},
+	{"mould.wall_friction", offsetof(struct tw_cfg, wall_friction), 1, 0, 2, 0, 0},
+	{"dem.friction", offsetof(struct tw_cfg, friction), 1, 0.01, 2, 0, 0},
 	/* the interlock of angular crushed stone (PFC's rolling resistance coefficient) */
-	{"dem.rolling_friction", offsetof(struct tw_cfg, roll_mu), 1, 0, 1, 0},
+	{"dem.rolling_friction", offsetof(struct tw_cfg, roll_mu), 1, 0, 1, 0, 0},
 	/* the fines' and the suction's apparent cohesion: weak contact bonds */
-	{"dem.bond_tensile_kPa", offsetof(struct tw_cfg, bond_sn), 1e3, 0, 1e5, 0},
-	{"dem.bond_shear_kPa", offsetof(struct tw_cfg, bond_ss), 1e3, 0, 1e5, 0},
+	{"dem.bond_tensile_kPa", offsetof(struct tw_cfg, bond_sn), 1e3, 0, 1e5, 0, 0},
+	{"dem.bond_shear_kPa", offsetof(struct tw_cfg, bond_ss), 1e3, 0, 1e5, 0, 0},
+	/* both at once, equal (as a calibration with one bond parameter fits them) */
+	{"dem.bond_strength_kPa", offsetof(struct tw_cfg, bond_sn), 1e3, 0, 1e5, 0, 1},
 };
 
 /* The table's entry of a parameter, or an error that lists the known names. */
@@ -289,6 +292,25 @@ int tw_cfg_param(struct tw_cfg *c, const char *name, double **addr, double *scal
 	*scale = e->scale;
 	*lo = e->lo;
 	*hi = e->hi;
+	return 0;
+}
+
+/* The parameter's value v (in its config unit) into c, and into what it also sets. */
+static void entry_set(const struct tw_param_entry *e, struct tw_cfg *c, double v)
+{
+	*(double *)((char *)c + e->off) = v * e->scale;
+	if (e->also_shear)
+		c->bond_ss = v * e->scale;
+}
+
+int tw_cfg_param_set(struct tw_cfg *c, const char *name, double v)
+{
+	const struct tw_param_entry *e;
+	int rc = param_entry(name, &e);
+
+	if (rc < 0)
+		return rc;
+	entry_set(e, c, v);
 	return 0;
 }
 
@@ -326,7 +348,7 @@ static int apply_calibrated(const struct tc_cfg_ctx *cx, const config_setting_t 
 			c->cal_own_off[c->ncal_own] = e->off;
 			c->cal_own_was[c->ncal_own++] = *a;
 		}
-		*a = v * e->scale;
+		entry_set(e, c, v);
 	}
 	return 0;
 }
@@ -761,7 +783,7 @@ out:
 			if (!(o->set_value[i] >= lo && o->set_value[i] <= hi))
 				return tc_err(-EINVAL, "%s = %g: expected [%g, %g]", o->set_name[i],
 					      o->set_value[i], lo, hi);
-			*a = o->set_value[i] * sc;
+			TRY(tw_cfg_param_set(c, o->set_name[i], o->set_value[i]));
 		}
 		c->quiet = o->quiet;
 	}

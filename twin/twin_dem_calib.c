@@ -322,12 +322,10 @@ static int with_params(const struct tw_cfg *base, const struct tc_dem_calib_resu
 {
 	*c = *base;
 	for (int i = 0; i < res->nparam; i++) {
-		double *a, sc, lo, hi;
-		int rc = tw_cfg_param(c, res->name[i], &a, &sc, &lo, &hi);
+		int rc = tw_cfg_param_set(c, res->name[i], v[i]);
 
 		if (rc < 0)
 			return rc;
-		*a = v[i] * sc;
 	}
 	return 0;
 }
@@ -377,7 +375,9 @@ static void fixed_text(struct tw_cfg *c, struct tc_dem_calib_result *res)
 		int fitted = 0;
 
 		for (int i = 0; i < res->nparam; i++)
-			fitted |= strcmp(res->name[i], dem[k]) == 0;
+			fitted |= strcmp(res->name[i], dem[k]) == 0 ||
+				  (strcmp(res->name[i], "dem.bond_strength_kPa") == 0 &&
+				   strncmp(dem[k], "dem.bond_", 9) == 0);
 		if (fitted || tw_cfg_param(c, dem[k], &a, &sc, &lo, &hi) < 0)
 			continue;
 		len += (size_t)snprintf(res->fixed + len, n > len ? n - len : 0, "%s = %g, ",

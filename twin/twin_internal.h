@@ -110,6 +110,9 @@ int tw_cfg_load(struct tw_cfg *c, const struct tc_config *rig, const struct tc_t
  * config units to SI, bounds in config units. */
 int tw_cfg_param(struct tw_cfg *c, const char *name, double **addr, double *scale, double *lo,
 		 double *hi);
+/* Sets the parameter to v (config units), and what it sets with it (dem.bond_strength_kPa:
+ * both bond strengths); 0 or -EINVAL for an unknown name. */
+int tw_cfg_param_set(struct tw_cfg *c, const char *name, double v);
 int tw_cfg_effects_text(const struct tw_cfg *c, char *buf, size_t n);
 int tw_cfg_effects_list(const struct tw_cfg *c, const int *which, char *buf, size_t n);
 
