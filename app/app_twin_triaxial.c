@@ -62,6 +62,8 @@ static json_t *test_json(const struct tc_triaxial_test *t)
 	json_object_set_new(e, "servo_rms", num(t->servo_rms));
 	json_object_set_new(e, "servo_mean_max", num(t->servo_mean_max));
 	json_object_set_new(e, "servo_mean_rms", num(t->servo_mean_rms));
+	json_object_set_new(e, "servo_to_peak_max", num(t->servo_peak_max));
+	json_object_set_new(e, "servo_to_peak_mean_rms", num(t->servo_peak_mean_rms));
 	json_object_set_new(e, "inertial_max", num(t->inertial_max));
 	json_object_set_new(e, "max_strain", num(t->max_strain));
 	json_object_set_new(e, "porosity", num(t->porosity));

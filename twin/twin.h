@@ -211,6 +211,8 @@ struct tc_triaxial_test {
 	double ur_strain, ur_amplitude; /* where the cycle starts, and its axial strain amplitude */
 	double servo_max, servo_rms; /* side walls' |σ − σ3| / σ3 over the shear, each wall */
 	double servo_mean_max, servo_mean_rms; /* the same of the four walls' mean */
+	/* up to the smoothed curve's peak: a wall's largest error, the walls' mean's rms */
+	double servo_peak_max, servo_peak_mean_rms;
 	double inertial_max;	/* the largest inertial number ε̇ d √(ρ/p) over the shear */
 	double max_strain;	/* axial strain reached */
 	double porosity;

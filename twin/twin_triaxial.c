@@ -40,10 +40,12 @@ static double wall_stress(const struct tw_dem *d, int k)
  * sample dilating) by its speed over step: at 2e-4 of the smallest radius the shear's σ3 stood
  * 3 % off (7 % at 2.5 times the rate), and a step five times larger, which held 0.6 % at
  * 103.4 kPa, made the walls oscillate at 27.6 kPa (the error is relative to σ3: the same step
- * is a larger gain at a lower σ3). The integral takes the lag away at the stable step. Returns
- * the largest relative error before the move. */
+ * is a larger gain at a lower σ3). The integral takes the lag away at the stable step. The
+ * calibrated, bonded sample is stiffer: at 2e-4 its walls rang at 27.6 kPa (a wall 49 % off
+ * σ3 before the peak, on the 13.2 mm cut), at 1e-4 they hold within 0.7 % rms at every σ3.
+ * Returns the largest relative error before the move. */
 #define SERVO_KI   1e-3
-#define SERVO_GAIN 2e-4 /* the shear's step, of the smallest radius */
+#define SERVO_GAIN 1e-4 /* the shear's step, of the smallest radius */
 static double servo(struct tw_dem *d, double s3, double step, double *integ)
 {
 	double worst = 0;
@@ -300,6 +302,7 @@ struct shear_log {
 	double servo_max, servo_ss, servo_mean_max, servo_mean_ss, Imax, strain;
 	long servo_n;
 	double qsum, qbest, best_at;
+	double peak_servo_max, peak_servo_mean_rms; /* the servo's errors up to the peak */
 	struct ur_cycle ur;
 };
 
@@ -340,6 +343,10 @@ static int record(struct shear_log *L, double q, double strain, double ev, doubl
 	if (mean > L->qbest) {
 		L->qbest = mean;
 		L->best_at = strain;
+		/* the servo's errors up to here: the figures read up to the peak rest on these */
+		L->peak_servo_max = L->servo_max;
+		L->peak_servo_mean_rms =
+		    L->servo_n ? sqrt(4 * L->servo_mean_ss / (double)L->servo_n) : NAN;
 	}
 	return strain >= min_strain && L->qbest > 0 &&
 	       (mean < (1 - PAST_PEAK_DROP) * L->qbest || strain - L->best_at >= PAST_PEAK_STRAIN);
@@ -436,6 +443,8 @@ static void read_figures(const struct shear_log *L, struct tc_triaxial_test *t)
 	t->servo_rms = L->servo_n ? sqrt(L->servo_ss / (double)L->servo_n) : NAN;
 	t->servo_mean_max = L->servo_mean_max;
 	t->servo_mean_rms = L->servo_n ? sqrt(4 * L->servo_mean_ss / (double)L->servo_n) : NAN;
+	t->servo_peak_max = L->peak_servo_max;
+	t->servo_peak_mean_rms = L->peak_servo_mean_rms;
 	t->inertial_max = L->Imax;
 	t->max_strain = L->strain;
 	keep_curve(L, t);
