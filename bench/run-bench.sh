@@ -81,20 +81,24 @@ echo "twin: triaxial test of the DEM gravel, the shipped packing: $(echo "$o" | 
 sed -e 's/^  threads = 2;/  threads = 1;/' config/twin.conf >"$tmp/triax-seq.conf"
 o=$(./build/tcrig twin --triaxial --json --quiet -c "$tmp/triax-seq.conf")
 echo "twin: triaxial test, the same three one after the other (threads = 1): $(echo "$o" | /usr/bin/python3 -c 'import json,sys; o=json.load(sys.stdin); print("%.1f s wall, %.1f s CPU (consolidation + shear of each, wall: %s)" % (o["wall_s"], sum(t["cpu_s"] for t in o["tests"]), ", ".join("%.1f + %.1f" % (t["consolidate_s"], t["shear_s"]) for t in o["tests"])))')"
-# the DEM's calibration on the triaxial test (docs/twin-triaxial.md), on the 13.2 mm cut: the
-# contact modulus to a slope of 150 MPa (the consolidation made again at every evaluation), then
-# the friction to φ 22° (the consolidation kept: the friction does not act in it)
-for fit in modulus friction; do
+# the DEM's calibration on the triaxial test (docs/twin-triaxial.md), on the 13.2 mm cut, from
+# the dem block's starts (the shipped dem calibrated block emptied): the three parameters to the
+# lab's three figures (the consolidation made again whenever the contact modulus moves), then the
+# bonds alone to a cohesion of 45 kPa (the consolidation kept: the bonds come on at the shear)
+for fit in shipped bonds; do
 	mkdir -p "$tmp/cal-$fit"
 	cp -r config/program config/materials config/rig.conf "$tmp/cal-$fit/"
-	case $fit in
-	modulus) p='"dem.contact_modulus_MPa"'; t='"E_MPa"'; sed -i 's/E_MPa = 280.0;/E_MPa = 150.0;/' "$tmp/cal-$fit/materials/gravel.conf" ;;
-	friction) p='"dem.friction"'; t='"friction_deg"'; sed -i 's/friction_deg = 37.4;/friction_deg = 22.0;/' "$tmp/cal-$fit/materials/gravel.conf" ;;
-	esac
 	sed -e 's/size_cut_mm = 9.5;/size_cut_mm = 13.2;/' \
-		-e "s/params = \[\"dem.contact_modulus_MPa\", \"dem.rolling_friction\", \"dem.bond_tensile_kPa\"\];/params = [$p];/" \
-		-e "s/targets = \[\"E_MPa\", \"friction_deg\", \"cohesion_kPa\"\];/targets = [$t];/" \
+		-e '/^  # --- dem calibrated (written/,/^  # --- end dem calibrated ---/{//!d}' \
 		config/twin.conf >"$tmp/cal-$fit/twin.conf"
+	if [ $fit = bonds ]; then
+		sed -i -e 's/"dem.contact_modulus_MPa", "dem.rolling_friction", "dem.bond_strength_kPa"/"dem.bond_strength_kPa"/' \
+			-e 's/targets = \["E_MPa", "friction_deg", "cohesion_kPa"\];/targets = ["cohesion_kPa"];/' \
+			-e 's/rolling_friction = [0-9.]*;/rolling_friction = 0.0;/' \
+			-e 's/bond_tensile_kPa = [0-9.]*;/bond_tensile_kPa = 250.0;/' \
+			-e 's/bond_shear_kPa = [0-9.]*;/bond_shear_kPa = 250.0;/' "$tmp/cal-$fit/twin.conf"
+		sed -i 's/cohesion_kPa = 69.1;/cohesion_kPa = 45.0;/' "$tmp/cal-$fit/materials/gravel.conf"
+	fi
 	o=$(./build/tcrig twin --rig "$tmp/cal-$fit/rig.conf" --calibrate-dem --json --quiet || true)
 	echo "twin: --calibrate-dem, 13.2 mm cut, $fit: $(echo "$o" | /usr/bin/python3 -c 'import json,sys; o=json.load(sys.stdin); ev=o["evaluation"]; print("%.1f s wall, %d triaxial runs (%.1f s wall, %.1f s CPU each; %d with the consolidation kept, %.1f s CPU each), %s" % (o["wall_s"], o["evaluations"], sum(e["wall_s"] for e in ev) / len(ev), sum(e["cpu_s"] for e in ev) / len(ev), sum(e["consolidation_reused"] for e in ev), sum(e["cpu_s"] for e in ev if e["consolidation_reused"]) / max(1, sum(e["consolidation_reused"] for e in ev)), "met" if o["met"] else "NOT met"))')"
 done

@@ -1,6 +1,7 @@
 """Shared helpers for tcrig's integration tests: where the binary and the shipped configuration
 are, running commands, and making modified copies of the configuration."""
 import os
+import re
 import shutil
 import subprocess
 import tempfile
@@ -65,6 +66,26 @@ class TempDirTest(unittest.TestCase):
             raise AssertionError("%r not in %s" % (old, rel))
         with open(p, "w", encoding="utf-8") as f:
             f.write(text.replace(old, new, count))
+        return p
+
+    def set_dem(self, **values):
+        """twin.conf's DEM micro-parameters as given (dem block keys, e.g. bond_shear_kPa=1.0),
+        whatever the shipped file says, with its dem calibrated block emptied: the test's
+        DEM is the one it names, not the shipped calibration."""
+        p = os.path.join(self.cfgdir, "twin.conf")
+        with open(p, encoding="utf-8") as f:
+            text = f.read()
+        text, n = re.subn(r"(# --- dem calibrated \(written by[^\n]*\n).*?(\s*# --- end dem "
+                          r"calibrated ---)", r"\1\2", text, flags=re.S)
+        if n != 1:
+            raise AssertionError("no dem calibrated block in twin.conf")
+        for key, value in values.items():
+            text, n = re.subn(r"(\n\s*%s = )[^;]*;" % re.escape(key), r"\g<1>%s;" % value,
+                              text, count=1)
+            if n != 1:
+                raise AssertionError("%s not in twin.conf" % key)
+        with open(p, "w", encoding="utf-8") as f:
+            f.write(text)
         return p
 
     def line_of(self, rel, needle):

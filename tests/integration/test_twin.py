@@ -373,8 +373,9 @@ class TwinTriaxial(TempDirTest):
         resid = s1 - s3 - np.array(peaks)
         self.assertAlmostEqual(np.sqrt(np.mean(resid ** 2)), o["envelope"]["rms_kPa"], delta=0.01)
         self.assertLess(o["envelope"]["rms_kPa"], 12.0)
-        self.assertGreater(o["friction_deg"], 20.0)
-        self.assertLess(o["friction_deg"], 40.0)
+        # the shipped, calibrated DEM: near the lab's 37.4° on this coarser cut too
+        self.assertGreater(o["friction_deg"], 33.0)
+        self.assertLess(o["friction_deg"], 42.0)
         # the lab's figures come from the gravel's material file
         self.assertEqual(o["lab"], {"E_MPa": 280.0, "friction_deg": 37.4, "cohesion_kPa": 69.1})
         for t in tests:
@@ -382,15 +383,33 @@ class TwinTriaxial(TempDirTest):
             self.assertGreaterEqual(t["max_strain"], 0.05)
             self.assertLess(t["inertial_max"], 1e-3)
             self.assertLess(t["servo_mean_rms"], 0.02)
+            self.assertLess(t["servo_to_peak_mean_rms"], 0.01)
+            self.assertLessEqual(t["servo_to_peak_max"], t["servo_max"])
             self.assertGreater(t["wall_s"], 0)
-            # the moduli: the elastic stage is stiffer than the secant to half the peak, and
-            # the unload-reload cycle of 1e-4 strain stiffer than both
-            self.assertGreater(t["elastic_MPa"], t["E50_MPa"], t)
-            self.assertGreater(t["Eur_MPa"], t["E50_MPa"], t)
+            # the bonded sample is brittle (docs/twin-triaxial.md: the shipped figures): its
+            # curve nearly straight to the peak, E50 within 10 % of the elastic stage's slope
+            self.assertLess(abs(t["E50_MPa"] / t["elastic_MPa"] - 1), 0.1, t)
+            self.assertGreater(t["Eur_MPa"], 0.8 * t["E50_MPa"], t)
+            self.assertGreater(t["bonds"], t["bonds_intact"], t)
             self.assertAlmostEqual(t["ur_amplitude"], 1e-4, delta=2e-5)
         self.assertTrue(o["quasi_static"]["ok"])
         self.assertIn("E50", p.stderr)
         self.assertIn("servo within", p.stderr)
+
+    def test_unbonded_spheres_are_stiffer_on_reloading_than_on_first_loading(self):
+        """The spheres without bonds or rolling resistance (the DEM before its calibration):
+        a granular curve, the elastic stage stiffer than the secant to half the peak and the
+        unload-reload cycle of 1e-4 strain stiffer than both, the peak at 1 % strain or more."""
+        self.set_dem(rolling_friction="0.0", bond_tensile_kPa="0.0", bond_shear_kPa="0.0",
+                     contact_modulus_MPa="300.0")
+        o = json.loads(run(["twin", "--rig", self.rig, "--triaxial", "--size-cut", "13.2",
+                            "--json", "--quiet"], check=0).stdout)
+        for t in o["tests"]:
+            self.assertEqual(t["bonds"], 0)
+            self.assertGreater(t["elastic_MPa"], t["E50_MPa"], t)
+            self.assertGreater(t["Eur_MPa"], t["E50_MPa"], t)
+            self.assertGreater(t["peak_strain"], 0.01, t)
+        self.assertLess(o["friction_deg"], 30.0)
 
     def test_json_curves_are_the_tests_stress_strain_curves(self):
         """Each test's curve: rising strain from 0 to the end, its largest deviator the
@@ -634,8 +653,7 @@ class DemSolveConvergence(TempDirTest):
         self.assertEqual(s["mean_iterations"], 1.0)
 
     def test_the_gravel_s_contact_bonds_are_counted(self):
-        self.edit("twin.conf", "bond_tensile_kPa = 0.0;", "bond_tensile_kPa = 1.0;")
-        self.edit("twin.conf", "bond_shear_kPa = 0.0;", "bond_shear_kPa = 1.0;")
+        self.set_dem(bond_tensile_kPa=1.0, bond_shear_kPa=1.0)
         b = json.loads(self.twin("--json").stdout)["gravel_bonds"]
         # every pair touching in the packing at rest is bonded; 1 kPa over π r̄² is about
         # the contact forces' own size, so some break as the beam contracts
@@ -648,8 +666,7 @@ class DemSolveConvergence(TempDirTest):
     def test_the_session_s_twin_group_carries_the_solve(self):
         self.edit("twin.conf", "size_cut_mm = 9.5;", "size_cut_mm = 13.2;")
         self.edit("twin.conf", "dem_max_iterations = 40;", "dem_max_iterations = 3;")
-        self.edit("twin.conf", "bond_tensile_kPa = 0.0;", "bond_tensile_kPa = 100.0;")
-        self.edit("twin.conf", "bond_shear_kPa = 0.0;", "bond_shear_kPa = 100.0;")
+        self.set_dem(bond_tensile_kPa=100.0, bond_shear_kPa=100.0)
         out = self.path("s.h5")
         p = run(["run", "--sim", "--speed", "max", "--final", "0", "-o", out, "-c", self.rig],
                 check=0, timeout=300, env={"TCRIG_CACHE": self.cache})

@@ -14,12 +14,19 @@ from tcrig_test import TempDirTest, run
 BEGIN = "# --- dem calibrated (written by `tcrig twin --calibrate-dem`"
 END = "# --- end dem calibrated ---"
 SHIPPED_BLOCK = ('params = ["dem.contact_modulus_MPa", "dem.rolling_friction", '
-                 '"dem.bond_tensile_kPa"];\n    targets = ["E_MPa", "friction_deg", "cohesion_kPa"];\n'
+                 '"dem.bond_strength_kPa"];\n    targets = ["E_MPa", "friction_deg", "cohesion_kPa"];\n'
                  '    max_evaluations = 40;')
 
 
 class CalibrateDem(TempDirTest):
-    def setup_fit(self, cut, params, targets, max_evals=40):
+    def setup_fit(self, cut, params, targets, max_evals=40, **dem):
+        """An uncalibrated DEM (the shipped block emptied; spheres without rolling resistance
+        or bonds at 300 MPa, unless dem names other values) on the cut, fitting params to
+        targets."""
+        values = dict(contact_modulus_MPa="300.0", rolling_friction="0.0",
+                      bond_tensile_kPa="0.0", bond_shear_kPa="0.0")
+        values.update(dem)
+        self.set_dem(**values)
         self.edit("twin.conf", "size_cut_mm = 9.5;", "size_cut_mm = %s;" % cut)
         self.edit("twin.conf", SHIPPED_BLOCK,
                   "params = %s;\n    targets = %s;\n    max_evaluations = %d;" %
@@ -88,11 +95,13 @@ class CalibrateDem(TempDirTest):
         self.assertEqual(self.conf_text(), text)
 
     def test_a_kept_consolidation_gives_the_figures_of_a_fresh_one(self):
-        """The friction to φ 21° on the 19 mm cut: the evaluations after the first keep the
-        consolidated samples (the friction does not act in them); the written friction, read
-        back by --triaxial -c, which consolidates afresh, gives the same φ and slope."""
-        self.setup_fit("19.0", ["dem.friction"], ["friction_deg"], max_evals=12)
-        self.edit("materials/gravel.conf", "friction_deg = 37.4;", "friction_deg = 21.0;")
+        """The bonds' strength to a cohesion of 45 kPa on the 19 mm cut: the evaluations after
+        the first keep the consolidated samples (the bonds are formed at the shear); the
+        written strength, read back by --triaxial -c, which consolidates afresh, gives the
+        same c and slope."""
+        self.setup_fit("19.0", ["dem.bond_strength_kPa"], ["cohesion_kPa"], max_evals=12,
+                       bond_tensile_kPa="250.0", bond_shear_kPa="250.0")
+        self.edit("materials/gravel.conf", "cohesion_kPa = 69.1;", "cohesion_kPa = 45.0;")
         o = json.loads(self.calibrate("--json", "--quiet", check=0).stdout)
         self.assertTrue(o["met"])
         ev = o["evaluation"]
@@ -102,9 +111,9 @@ class CalibrateDem(TempDirTest):
         fig = {f["name"]: f["model"] for f in o["figures"]}
         t = json.loads(run(["twin", "--rig", self.rig, "-c", self.conf, "--triaxial", "--json",
                             "--quiet"], check=0).stdout)
-        self.assertAlmostEqual(t["friction_deg"], fig["friction_deg"], delta=1e-4)
+        self.assertAlmostEqual(t["cohesion_kPa"], fig["cohesion_kPa"], delta=1e-4)
         self.assertAlmostEqual(t["elastic_MPa"], fig["E_MPa"], delta=1e-3)
-        self.assertLessEqual(abs(t["friction_deg"] - 21.0), 1.5)
+        self.assertLessEqual(abs(t["cohesion_kPa"] - 45.0), 6.75)
 
     def test_unreachable_target_exits_1_naming_it_and_writes_nothing(self):
         """Cohesion of 69.1 kPa from the friction alone (spheres without bonds have none):

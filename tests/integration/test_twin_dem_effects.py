@@ -3,8 +3,8 @@ radius follows α ΔT at the temperature of its own centre, with pore_freeze the
 grow by the continuum's linear freezing strain, both read back from the particles' ParaView
 files; a saturated base's freezing moves the DEM composite's lower gauge the way it moves the
 linear gravel's; and the issue's criterion, the DEM's α moving within 20 % of the linear
-gravel's, kept as an expected failure: the DEM layer of today carries almost none of the
-beam's restraint (docs/twin-dem.md, "The gravel's effects in the DEM")."""
+gravel's, kept as an expected failure: the calibrated DEM layer carries none of the beam's
+restraint (docs/twin-dem.md, "The gravel's effects in the DEM")."""
 import glob
 import json
 import math
@@ -123,10 +123,11 @@ class DemEffects(unittest.TestCase):
     @unittest.expectedFailure
     def test_dem_alpha_moves_as_the_linear_gravel_s_within_20_percent(self):
         """The issue's criterion. Measured (1/5, 3/5): gravel_contraction moves the linear
-        composite by +0.30/+0.34 ×10⁻⁶/°C, the DEM's by +0.002/+0.003; the saturated
-        pore_freeze −3.94/−4.43 against +0.07/−0.47. The DEM layer restrains the beam by
-        R −0.0003 (the linear 0.117): what its particles do barely reaches the beam. Expected
-        to pass once the DEM is the calibrated material of issue 20."""
+        composite by +0.30/+0.34 ×10⁻⁶/°C, the calibrated DEM's by −0.31/+0.20; the saturated
+        pore_freeze −3.94/−4.43 against −1.14/−0.79. The DEM layer restrains the beam by
+        R −0.0003 (the linear 0.117): the particles' strain reaches the beam as a bending,
+        the lower gauge against the linear gravel's sign. Expected to pass once the DEM
+        composite carries the restraint."""
         for eff in ("gravel_contraction", "pore_freeze"):
             for g in GAUGES:
                 lin = self.alpha["linear", eff][g] - self.alpha["linear", ""][g]
