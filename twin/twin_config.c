@@ -353,41 +353,47 @@ static int apply_calibrated(const struct tc_cfg_ctx *cx, const config_setting_t 
 	return 0;
 }
 
+/* A calibration block's `params`: at most three names of tw_params into names (*n of them). */
+static int param_names(const struct tc_cfg_ctx *cx, const config_setting_t *g, struct tw_cfg *c,
+		       char names[3][48], int *count)
+{
+	const config_setting_t *l = config_setting_get_member(g, "params");
+	char where[512];
+	int n;
+
+	if (!l)
+		return 0;
+	n = config_setting_length(l);
+	if (!config_setting_is_array(l) || n > 3)
+		return tc_err(-EINVAL, "%s: expected at most three parameter names",
+			      tc_cfg_where(cx, l, where, sizeof(where)));
+	for (int i = 0; i < n; i++) {
+		const char *s = config_setting_get_string_elem(l, i);
+		double *a, sc, lo, hi;
+
+		if (!s || tw_cfg_param(c, s, &a, &sc, &lo, &hi) < 0)
+			return tc_err_prefix(-EINVAL, "%s",
+					     tc_cfg_where(cx, l, where, sizeof(where)));
+		tc_strlcpy(names[(*count)++], s, sizeof(names[0]));
+	}
+	return 0;
+}
+
 static int parse_calibration(const struct tc_cfg_ctx *cx, const config_setting_t *tw,
 			     struct tw_cfg *c)
 {
 	static const char *const known[] = {"params", "gravel", NULL};
 	int rc;
 	const config_setting_t *g = group(cx, tw, "calibration", &rc);
-	char where[512];
 
 	TRY(rc);
 	c->ncal = 0;
 	c->cal_gravel = -1;
 	if (g) {
-		const config_setting_t *l;
-
 		TRY(tc_cfg_only(cx, g, known));
 		if (config_setting_get_member(g, "gravel"))
 			TRY(tc_cfg_choice(cx, g, "gravel", 1, "dem", gravel_names, &c->cal_gravel));
-		l = config_setting_get_member(g, "params");
-		if (l) {
-			int n = config_setting_length(l);
-
-			if (!config_setting_is_array(l) || n > 3)
-				return tc_err(-EINVAL, "%s: expected at most three parameter names",
-					      tc_cfg_where(cx, l, where, sizeof(where)));
-			for (int i = 0; i < n; i++) {
-				const char *s = config_setting_get_string_elem(l, i);
-				double *a, sc, lo, hi;
-
-				if (!s || tw_cfg_param(c, s, &a, &sc, &lo, &hi) < 0)
-					return tc_err_prefix(-EINVAL, "%s",
-							     tc_cfg_where(cx, l, where,
-									  sizeof(where)));
-				tc_strlcpy(c->cal[c->ncal++], s, sizeof(c->cal[0]));
-			}
-		}
+		TRY(param_names(cx, g, c, c->cal, &c->ncal));
 	}
 	return apply_calibrated(cx, tw, "calibrated", c);
 }
@@ -421,23 +427,7 @@ static int parse_dem_calibration(const struct tc_cfg_ctx *cx, const config_setti
 	if (!g)
 		return 0;
 	TRY(tc_cfg_only(cx, g, known));
-	l = config_setting_get_member(g, "params");
-	if (l) {
-		int n = config_setting_length(l);
-
-		if (!config_setting_is_array(l) || n > 3)
-			return tc_err(-EINVAL, "%s: expected at most three parameter names",
-				      tc_cfg_where(cx, l, where, sizeof(where)));
-		for (int i = 0; i < n; i++) {
-			const char *s = config_setting_get_string_elem(l, i);
-			double *a, sc, lo, hi;
-
-			if (!s || tw_cfg_param(c, s, &a, &sc, &lo, &hi) < 0)
-				return tc_err_prefix(-EINVAL, "%s",
-						     tc_cfg_where(cx, l, where, sizeof(where)));
-			tc_strlcpy(c->dcal[c->ndcal++], s, sizeof(c->dcal[0]));
-		}
-	}
+	TRY(param_names(cx, g, c, c->dcal, &c->ndcal));
 	l = config_setting_get_member(g, "targets");
 	if (l) {
 		int n = config_setting_length(l);

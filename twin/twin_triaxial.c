@@ -41,11 +41,19 @@ static double wall_stress(const struct tw_dem *d, int k)
  * 3 % off (7 % at 2.5 times the rate), and a step five times larger, which held 0.6 % at
  * 103.4 kPa, made the walls oscillate at 27.6 kPa (the error is relative to σ3: the same step
  * is a larger gain at a lower σ3). The integral takes the lag away at the stable step. The
- * calibrated, bonded sample is stiffer: at 2e-4 its walls rang at 27.6 kPa (a wall 49 % off
- * σ3 before the peak, on the 13.2 mm cut), at 1e-4 they hold within 0.7 % rms at every σ3.
- * Returns the largest relative error before the move. */
+ * calibrated, bonded sample is stiffer: at 2e-4 at every σ3 its walls rang at 27.6 kPa (a wall
+ * 49 % off σ3 before the peak, on the 13.2 mm cut), and 1e-4 everywhere let a regular packing's
+ * sudden sliding leave σ3 3 % behind; the shear's step is therefore 2e-4 at 100 kPa and in
+ * proportion to σ3 (shear_servo_step). Returns the largest relative error before the move. */
 #define SERVO_KI   1e-3
-#define SERVO_GAIN 1e-4 /* the shear's step, of the smallest radius */
+#define SERVO_GAIN 2e-4	/* the shear's step, of the smallest radius, at SERVO_REF_PA ... */
+#define SERVO_REF_PA 100e3 /* ... and in proportion to σ3: a step per stress error, not per
+			    * relative error, so that the loop's gain does not grow as σ3 falls */
+static double shear_servo_step(double rmin, double s3)
+{
+	return SERVO_GAIN * rmin * s3 / SERVO_REF_PA;
+}
+
 static double servo(struct tw_dem *d, double s3, double step, double *integ)
 {
 	double worst = 0;
@@ -379,7 +387,7 @@ static void shear(struct tw_dem *d, double s3, double dmean, double rho, double 
 		double strain = (H0 - (d->hi[2] - d->lo[2])) / H0, s1, q, de, p, I;
 
 		de = platen_next(u, &pl, it, strain);
-		servo(d, s3, SERVO_GAIN * rmin, integ);
+		servo(d, s3, shear_servo_step(rmin, s3), integ);
 		d->hi[2] -= de * H0;
 		tw_dem_step(d);
 		strain = (H0 - (d->hi[2] - d->lo[2])) / H0;
@@ -678,7 +686,7 @@ static struct tw_triaxial_params shear_params(const struct tw_dem *d, double s3,
 	for (int i = 0; i < d->n; i++)
 		dmean += 2 * d->r[i] / d->n;
 	pl = platen_speeds(d, s3, dmean, rho);
-	p.servo_step = SERVO_GAIN * smallest_radius(d);
+	p.servo_step = shear_servo_step(smallest_radius(d), s3);
 	p.platen_slow = pl.slow;
 	p.platen_fast = pl.fast;
 	p.density = rho;
