@@ -200,11 +200,11 @@ def step_table(path):
 def read_curve(p, work, path):
     """The monotonic curve LIGGGHTS recorded: axial strain, deviator (Pa), as tcrig reads its
     own: σ1 the mean of the two platens' stresses on the area between the side walls, less σ3;
-    also the side walls' largest relative stress error."""
+    also the side walls' largest relative stress error at each record (0 over the first 400
+    steps, the platen starting from rest)."""
     s3 = p["confining_kPa"] * 1e3
     strain, cyc = step_table(path)
-    ea, q = [], []
-    servo = 0.0
+    ea, q, servo = [], [], []
     with open(os.path.join(work, "records.txt")) as f:
         for line in f:
             if line.startswith("#") or not line.strip():
@@ -216,10 +216,12 @@ def read_curve(p, work, path):
                 continue
             area = (xh - xl) * (yh - yl)
             s1 = 0.5 * (abs(ft) + abs(fb)) / area
+            e = 0.0
             for fw, a in ((fxl, (yh - yl) * (zt - p["lo"][2])), (fxh, (yh - yl) * (zt - p["lo"][2])),
                           (fyl, (xh - xl) * (zt - p["lo"][2])), (fyh, (xh - xl) * (zt - p["lo"][2]))):
                 if k > 400:
-                    servo = max(servo, abs(abs(fw) / a - s3) / s3)
+                    e = max(e, abs(abs(fw) / a - s3) / s3)
+            servo.append(e)
             ea.append(strain[k])
             q.append(s1 - s3)
     return ea, q, servo
@@ -332,6 +334,13 @@ def crosscheck(sample_json, tcrig_json, work, end_strain=None, exe="liggghts", z
     tc = min(tr["tests"], key=lambda t: abs(t["confining_kPa"] - p["confining_kPa"]))
     if abs(tc["confining_kPa"] - p["confining_kPa"]) > 0.05:
         raise ValueError("%s: no test at %.1f kPa" % (tcrig_json, p["confining_kPa"]))
+    if p.get("rolling_friction", 0) or p.get("bond_tensile_Pa", 0) or p.get("bond_shear_Pa", 0):
+        raise ValueError("%s: the sample's law has rolling resistance %g and contact bonds "
+                         "of %g / %g Pa, which the LIGGGHTS input does not model; export it "
+                         "with the plain linear law (rolling_friction and the bonds at 0, "
+                         "no dem calibrated block)" % (sample_json, p.get("rolling_friction", 0),
+                                                       p.get("bond_tensile_Pa", 0),
+                                                       p.get("bond_shear_Pa", 0)))
     if end_strain is None:
         end_strain = p["end_strain"]
     os.makedirs(work, exist_ok=True)
@@ -341,7 +350,10 @@ def crosscheck(sample_json, tcrig_json, work, end_strain=None, exe="liggghts", z
     ea, q, servo = read_curve(p, work, path)
     out = compare(tc, ea, q, p)
     out["liggghts_wall_s"] = wall
-    out["liggghts_servo_max"] = servo
+    out["liggghts_servo_max"] = max(servo, default=0.0)
+    # up to LIGGGHTS' own peak: the stretch the pre-peak comparison and the peak rest on
+    ipk = max(range(len(q)), key=lambda i: q[i]) if q else -1
+    out["liggghts_servo_to_peak_max"] = max(servo[:ipk + 1], default=0.0)
     out["end_strain"] = ea[-1] if ea else 0.0
     return out
 

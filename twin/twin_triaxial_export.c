@@ -163,6 +163,11 @@ static json_t *params_json(const struct tw_dem *d, const struct tw_cfg *c, doubl
 		      p->density, "skin_m", d->skin, "end_strain", p->end_strain,
 		      "record_every", p->record_every, "smooth_w", p->smooth_w, "elastic_upto",
 		      p->elastic_upto, "rmin_m", rmin);
+	/* what the LIGGGHTS input does not model: bench/liggghts_triaxial.py refuses a law
+	 * with them */
+	json_object_set_new(o, "rolling_friction", json_real(d->roll_mu));
+	json_object_set_new(o, "bond_tensile_Pa", json_real(d->bond_sn));
+	json_object_set_new(o, "bond_shear_Pa", json_real(d->bond_ss));
 	json_object_set_new(o, "servo",
 			    json_pack("{s:f, s:f}", "step_m", p->servo_step, "ki", p->servo_ki));
 	json_object_set_new(o, "class_radius_m", number_array(k->r, k->n));
