@@ -42,11 +42,19 @@ else
 	trap 'rm -rf "$work"' EXIT
 fi
 
-echo "tcrig: triaxial test, the samples exported to $work/samples"
+# the plain linear law, which the LIGGGHTS input models: the shipped twin.conf without its dem
+# calibrated block, the rolling resistance and the bonds at 0 (the contact modulus the dem
+# block's)
+sed -e '/^  # --- dem calibrated (written/,/^  # --- end dem calibrated ---/{//!d}' \
+	-e 's/rolling_friction = [0-9.]*;/rolling_friction = 0.0;/' \
+	-e 's/bond_tensile_kPa = [0-9.]*;/bond_tensile_kPa = 0.0;/' \
+	-e 's/bond_shear_kPa = [0-9.]*;/bond_shear_kPa = 0.0;/' \
+	"$root/config/twin.conf" >"$work/plain.conf"
+echo "tcrig: triaxial test of the plain law, the samples exported to $work/samples"
 t0=$(date +%s)
 # shellcheck disable=SC2086
-"$tcrig" twin --rig "$root/config/rig.conf" --triaxial --json --quiet ${TWIN_ARGS:-} \
-	--export-sample "$work/samples" >"$work/tcrig.json"
+"$tcrig" twin --rig "$root/config/rig.conf" -c "$work/plain.conf" --triaxial --json --quiet \
+	${TWIN_ARGS:-} --export-sample "$work/samples" >"$work/tcrig.json"
 echo "tcrig: $(($(date +%s) - t0)) s for the three tests"
 
 for kpa in "$@"; do
