@@ -50,7 +50,7 @@ wait $bridge
 e=$(date +%s.%N)
 awk -v s="$s" -v e="$e" 'BEGIN { printf "bus: 9-hour -20 °C test, tcrig bridge --speed max over a pty into tcrig run over slcan: %.2f s\n", e - s }'
 
-# ---- recorded sessions replayed (README "Regression sessions") ----------------------------------
+# ---- recorded sessions replayed (docs/regression.md) ----------------------------------
 n=$(ls replay/sessions/*.h5 | wc -l)
 w=$(best_of 3 ./build/tcrig replay --check replay/sessions/*.h5)
 kib=$(cat replay/sessions/*.h5 | wc -c)

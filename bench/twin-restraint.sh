@@ -1,5 +1,5 @@
 #!/bin/sh
-# twin-restraint.sh - what restrains the composite beam: the runs behind README's "What it shows"
+# twin-restraint.sh - what restrains the composite beam: the runs behind docs/twin.md's "What it shows"
 # (the mechanisms measured, and the three gravel models side by side). Prints figures, never
 # fails on them. Long: the DEM and mc runs take about a minute each; `all` is ~40 runs.
 #   bench/twin-restraint.sh mechanisms   SMA13 at -20 °C (and 0 °C): candidates (a)-(f), each

@@ -6,7 +6,7 @@
  * for themselves. The command (`tcrig diagnose`), its JSON, its history and its report sections
  * are in app/app_diagnose.c; this is the engine.
  *
- * Method (EFFECTS.md §2, with what this build does where it differs; README "Finding the missing
+ * Method (the effects' naming rule, with what this build does where it differs; docs/diagnose.md, "Finding the missing
  * physics" says why):
  *  0. The residual of every channel the twin predicts (strain gauges in µε, temperature sensors
  *     in °C), each channel weighted by its own noise σ (scan-to-scan scatter), so that strains

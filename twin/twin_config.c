@@ -238,17 +238,17 @@ static const struct tw_param_entry tw_params[] = {
 	/* RIG.md: the coat is sprayed ±1 cm over the contact area */
 	{"interlayer.penetration_mm", offsetof(struct tw_cfg, crust_h), 1e-3, 0, 10, 0, 0},
 	/* from unbound (the gravel's 280 MPa) to a lean bitumen-bound macadam at low
-	 * temperature (README: the bound crust) */
+	 * temperature (docs/twin.md: the bound crust) */
 	{"interlayer.crust_modulus_MPa", offsetof(struct tw_cfg, crust_E), 1e6, 280, 2000, 0, 0},
 	/* the continuum gravel's modulus under the bonded beam: from RIG.md's triaxial-level
 	 * 280 MPa to ten times it (a compacted crushed stone's small-strain, interlocked
-	 * stiffness; README: the calibration) */
+	 * stiffness; docs/twin.md: the calibration) */
 	{"gravel.E_MPa", offsetof(struct tw_cfg, g_E), 1e6, 280, 2800, 1, 0},
 	/* granular layers' resilient Poisson ratios */
 	{"gravel.nu", offsetof(struct tw_cfg, g_nu), 1, 0.15, 0.45, 1, 0},
 	/* the compacted layer's cross-anisotropy, E_v/E_h, from 1 (isotropic) to 10: compacted
 	 * unbound aggregate bases are stiffer vertically than horizontally and in shear
-	 * (Tutumluer and Thompson, TRR 1577, 1997; README: the calibration) */
+	 * (Tutumluer and Thompson, TRR 1577, 1997; docs/twin.md: the calibration) */
 	{"gravel.Ev_ratio", offsetof(struct tw_cfg, g_Ev_ratio), 1, 1, 10, 1, 0},
 	{"mould.wall_friction", offsetof(struct tw_cfg, wall_friction), 1, 0, 2, 0, 0},
 	{"dem.friction", offsetof(struct tw_cfg, friction), 1, 0.01, 2, 0, 0},
@@ -743,7 +743,7 @@ out:
 	if (o && o->gravel)
 		TRY(tc_gravel_parse(o->gravel, &c->gravel));
 	/* the calibrated continuum-gravel values are those of the model the calibration ran: mc
-	 * keeps the material's when it was the linear gravel's (README: the calibration) */
+	 * keeps the material's when it was the linear gravel's (docs/twin.md: the calibration) */
 	if (c->cal_gravel >= 0 && (int)c->gravel != c->cal_gravel)
 		for (int i = c->ncal_own - 1; i >= 0; i--)
 			*(double *)((char *)c + c->cal_own_off[i]) = c->cal_own_was[i];

@@ -810,7 +810,7 @@ static int mc_iterate(struct tw_fd *fd, double tol, int max_iter, int can_halve,
  * goes at its finest sub-step without failing the longer ones over and over (each failure
  * costs a stalled iteration, ~20 solves). There, though, each committed sub-step is one more
  * iteration of a slowly contracting fixed point as much as a finer path, and the answer moves
- * with the halvings allowed (README: how far mc's answer is known); halving pays where steps
+ * with the halvings allowed (docs/twin.md: how far mc's answer is known); halving pays where steps
  * are coarse and the iteration cycles well above the tolerance.
  */
 #define MC_WAIT_MAX 16

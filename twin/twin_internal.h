@@ -277,7 +277,7 @@ struct tw_spring {	  /* interlayer bond of the continuum: beam node a, gravel no
 
 /* mc's default halvings of a step that does not converge: none. At the shipped 0.5 °C steps
  * mc's iteration fails at its floor, not for the step's size, and halving moves the answer
- * within mc's spread of ±1 % at 3-4 times the cost (README: how far mc's answer is known);
+ * within mc's spread of ±1 % at 3-4 times the cost (docs/twin.md: how far mc's answer is known);
  * coarser steps want them (test_twin_mc.c). */
 #define TW_MC_HALVINGS_DEFAULT 0
 

@@ -268,7 +268,7 @@ int tw_mech_create(struct tw_specimen *sp)
 
 		p.support = sp->kind != TW_COMPOSITE || none;
 		p.gravel_block = sp->kind == TW_COMPOSITE && !none;
-		/* the continuum gravel's composite on the DEM composite's mesh (README: resolution);
+		/* the continuum gravel's composite on the DEM composite's mesh (docs/twin.md: resolution);
 		 * gravel "none" is the free beam's, warmed through the gravel: its own mesh */
 		if (p.gravel_block)
 			p.hxy = tw_composite_xy(c);

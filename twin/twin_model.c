@@ -266,7 +266,7 @@ static double max_change_C(struct tw_specimen *sp);
  * The Mohr–Coulomb gravel keeps the configured steps: its plastic strain is integrated along
  * the path, and coarser steps do not converge (its iteration halves them: on the −20 °C
  * program the adaptive steps made 61 steps but 113 halvings and 5804 solves, against 2080 on
- * the configured ones with the same stall watch; README: speed). So does every specimen while an
+ * the configured ones with the same stall watch; docs/twin.md: speed). So does every specimen while an
  * effect's inelastic strain runs on in time (stress_update), which the carried values cannot
  * see.
  */

@@ -1,5 +1,5 @@
-"""Adding an effect is adding a file (README "Adding an effect"): in a copy of this tree, the
-README's example twin/effects/hardening.c is written, nothing else is edited, and after `make`
+"""Adding an effect is adding a file (docs/adding-an-effect.md): in a copy of this tree, the
+the page's example twin/effects/hardening.c is written, nothing else is edited, and after `make`
 the effect is in `tcrig twin --effects-list`, in --effects and in a twin.conf, among the
 diagnosis's candidates and in the report's chart; a session with it hidden has it named and,
 enabled, fitted to the truth with the error down to the noise; the build without the file names
@@ -15,7 +15,7 @@ import unittest
 from tcrig_test import ROOT, TCRIG
 from test_diagnose import quick_twin, with_effects
 
-README = os.path.join(ROOT, "README.md")
+README = os.path.join(ROOT, "docs", "adding-an-effect.md")
 
 
 def example_effect():

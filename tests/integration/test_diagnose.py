@@ -42,7 +42,7 @@ HIDDEN = {
 def quick_twin(text, calibrated=False):
     """The quick twin: linear gravel of RIG.md's 280 MPa, isotropic, 12.5 mm zones, 120 s heat
     steps. RIG.md's gravel, not the calibrated one (twin.conf's calibrated block): these
-    tests were built on it; `calibrated`: the calibrated gravel kept (README, "What the tests
+    tests were built on it; `calibrated`: the calibrated gravel kept (docs/diagnose.md, "What the tests
     show")."""
     for old, new in (('gravel_model = "dem";', 'gravel_model = "linear";'),
                      ("  zone_mm = 5.0;", "  zone_mm = 12.5;"),

@@ -1,7 +1,7 @@
-"""The README's diagnosis walk-through, run as a test: every command of the block between
+"""The diagnosis walk-through of docs/diagnose.md, run as a test: every command of the block between
 <!-- walkthrough:begin --> and <!-- walkthrough:end --> is run in order in a fresh folder (with
 config/ and build/tcrig of this tree), and the lines that carry the result — the α summary's R,
-the strain RMSE, the first candidate, what is missing, the history's RMSE — must match the README
+the strain RMSE, the first candidate, what is missing, the history's RMSE — must match the page
 (numbers within 3 %, so the text cannot drift from what the program does)."""
 import os
 import re
@@ -12,7 +12,7 @@ import unittest
 
 from tcrig_test import ROOT, TCRIG
 
-README = os.path.join(ROOT, "README.md")
+README = os.path.join(ROOT, "docs", "diagnose.md")
 KEY = re.compile(r"^(\s+R\s|\s+strain RMSE|\s+1\s+\w|missing:|\s+enable it:|\s+\d+\s+\d{4}-\d\d-\d\dT)")
 NUM = re.compile(r"-?\d+(?:\.\d+)?(?:e-?\d+)?")
 

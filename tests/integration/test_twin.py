@@ -94,7 +94,7 @@ class TwinCommand(TempDirTest):
         gravel in zones of composite_zone_mm (10 mm) in plan and zone_mm (5 mm) in height, as
         the DEM composite's beam, said in the output; against 5 mm in plan too (the mesh the
         continuum composite had before) its α moves by less than 0.1 % and R by less than
-        0.001 (README: resolution)."""
+        0.001 (docs/twin.md: resolution)."""
         p = self.twin("--gravel", "linear", "--final", "0")
         self.assertRegex(p.stdout, r"zones 5 mm \(the composite 10 × 10 × 5 mm\)")
         coarse = json.loads(self.twin("--gravel", "linear", "--final", "0", "--json").stdout)
@@ -110,7 +110,7 @@ class TwinCommand(TempDirTest):
         self.assertAlmostEqual(coarse["R"], fine["R"], delta=1e-3)
 
     def test_mc_halves_no_step_by_default_and_says_so(self):
-        """The shipped twin.conf halves no mc step (mc_max_halvings = 0: README, how far mc's
+        """The shipped twin.conf halves no mc step (mc_max_halvings = 0: docs/twin.md, how far mc's
         answer is known) and the summary line says so; with halvings allowed it names the
         finest sub-step and counts what it halved. 10 -> 0 °C, where a few steps stall."""
         def counted(summary):

@@ -121,7 +121,7 @@ static double yield_fn(const double s[6])
 }
 
 /* The halvings the convergence tests allow (twin.conf's mc_max_halvings; the twin's default
- * is none, README): this composite's iteration converges to 1e-8 where it may halve. */
+ * is none, docs/twin.md): this composite's iteration converges to 1e-8 where it may halve. */
 #define TEST_HALVINGS 6
 
 /* The unit composite: a quarter of the 260 × 100 × 50 mm beam on 50 mm of RIG.md's gravel,
