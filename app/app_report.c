@@ -658,16 +658,6 @@ static void write_unfinished(FILE *out, const struct tc_session *s)
 	fputs(" The numbers below are of the part recorded, not of a whole test.</p></div>\n", out);
 }
 
-static void inline_file(FILE *out, const char *tag, const char *name)
-{
-	const struct tc_web_file *wf = tc_web_file(name);
-
-	fprintf(out, "<%s>", tag);
-	if (wf)
-		fwrite(wf->data, 1, wf->len, out);
-	fprintf(out, "</%s>\n", tag);
-}
-
 int tc_report_write(struct tc_report *rep, const char *path)
 {
 	char tmp[TC_PATH_LEN + 32];
@@ -685,8 +675,8 @@ int tc_report_write(struct tc_report *rep, const char *path)
 	tc_report_escape(out, "tcrig report: ");
 	tc_report_escape(out, rep->s->path);
 	fputs("</title>\n", out);
-	inline_file(out, "style", "dygraph.min.css");
-	inline_file(out, "style", "style.css");
+	tc_web_inline(out, "style", "dygraph.min.css");
+	tc_web_inline(out, "style", "style.css");
 	fputs("</head>\n<body class=\"report\">\n<header class=\"top\"><h1>tcrig report <span "
 	      "class=\"source\">",
 	      out);
@@ -713,8 +703,8 @@ int tc_report_write(struct tc_report *rep, const char *path)
 	}
 	fputs("</main>\n", out);
 	rc = write_data(rep, out);
-	inline_file(out, "script", "dygraph.min.js");
-	inline_file(out, "script", "plots.js");
+	tc_web_inline(out, "script", "dygraph.min.js");
+	tc_web_inline(out, "script", "plots.js");
 	fputs("<script>\n(function () {\n"
 	      "\tvar el = document.getElementById(\"plots\");\n"
 	      "\tif (!el) return;\n"

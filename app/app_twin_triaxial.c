@@ -144,16 +144,6 @@ void tc_triaxial_print_human(const struct tc_triaxial_result *r)
 	       I < QUASI_STATIC_I ? "below" : "NOT below", QUASI_STATIC_I);
 }
 
-static void inline_file(FILE *out, const char *tag, const char *name)
-{
-	const struct tc_web_file *wf = tc_web_file(name);
-
-	fprintf(out, "<%s>", tag);
-	if (wf)
-		fwrite(wf->data, 1, wf->len, out);
-	fprintf(out, "</%s>\n", tag);
-}
-
 static void cell(FILE *out, const char *fmt, double v)
 {
 	fputs("<td>", out);
@@ -235,8 +225,8 @@ static int write_page(FILE *out, const struct tc_triaxial_result *r)
 	fputs("<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n"
 	      "<title>tcrig: triaxial test of the DEM gravel</title>\n",
 	      out);
-	inline_file(out, "style", "dygraph.min.css");
-	inline_file(out, "style", "style.css");
+	tc_web_inline(out, "style", "dygraph.min.css");
+	tc_web_inline(out, "style", "style.css");
 	fputs("</head>\n<body class=\"report\">\n<header class=\"top\"><h1>Triaxial test of the "
 	      "DEM gravel</h1></header>\n<main>\n<section class=\"card wide\" id=\"sec-triax\">\n",
 	      out);
@@ -253,7 +243,7 @@ static int write_page(FILE *out, const struct tc_triaxial_result *r)
 	fputs(s, out);
 	free(s);
 	fputs("</script>\n", out);
-	inline_file(out, "script", "dygraph.min.js");
+	tc_web_inline(out, "script", "dygraph.min.js");
 	fprintf(out, "<script>\n%s</script>\n</body>\n</html>\n", plot_js);
 	return ferror(out) ? -EIO : 0;
 }

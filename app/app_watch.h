@@ -369,6 +369,8 @@ struct tc_web_file {
 	size_t len;
 };
 const struct tc_web_file *tc_web_file(const char *name);
+/* The file inlined into a self-contained page: <tag>contents</tag> (empty if it has none). */
+void tc_web_inline(FILE *out, const char *tag, const char *name);
 /* Loads Debian's dygraphs (libjs-dygraphs) into the table; call once before serving. */
 int tc_web_load_dygraphs(void);
 

@@ -115,3 +115,13 @@ const struct tc_web_file *tc_web_file(const char *name)
 			return &files[i];
 	return NULL;
 }
+
+void tc_web_inline(FILE *out, const char *tag, const char *name)
+{
+	const struct tc_web_file *wf = tc_web_file(name);
+
+	fprintf(out, "<%s>", tag);
+	if (wf)
+		fwrite(wf->data, 1, wf->len, out);
+	fprintf(out, "</%s>\n", tag);
+}
