@@ -1033,36 +1033,47 @@ static void particle_growth(struct tw_demc *d)
  * the contact table to catch them) and on the beam's grid points. */
 static void debug_step(const struct tw_demc *d, double t, int it, double ratio)
 {
-	int *held = calloc((size_t)d->np, sizeof(int)), loose = 0;
-	double all = 0, on_loose = 0, on_beam = 0;
+	int *held = calloc((size_t)d->np, sizeof(int)), loose = 0, nfloor = 0, nside = 0;
+	unsigned char *walled = calloc((size_t)d->np, 1);
+	double all = 0, on_loose = 0, on_beam = 0, on_floor = 0, on_side = 0;
 
-	for (int k = 0; held && k < d->nc; k++) {
+	for (int k = 0; held && walled && k < d->nc; k++) {
 		const struct cont *c = &d->c[k];
 
+		/* wall 4: the mould's floor (axis 2, its normal down) */
+		if (c->type == C_WALL && c->fn > 0)
+			walled[c->i] |= c->j == 4 ? 1 : 2;
 		if (c->fn > 0 || c->bonded) {
 			held[c->i]++;
 			if (c->type == C_PAIR)
 				held[c->j]++;
 		}
 	}
-	for (int i = 0; held && i < d->np; i++) {
+	for (int i = 0; held && walled && i < d->np; i++) {
 		const double *R = d->R + 6 * i;
 		double f = sqrt(R[0] * R[0] + R[1] * R[1] + R[2] * R[2]);
 
 		all += f;
 		if (!held[i])
 			loose++, on_loose += f;
+		if (walled[i] & 1)
+			nfloor++, on_floor += f;
+		if (walled[i] & 2)
+			nside++, on_side += f;
 	}
 	for (int e = 0; e < d->nbeq; e++)
 		on_beam += fabs(d->R[6 * d->np + e]) / sqrt(3.0);
 	all += on_beam;
 	fprintf(stderr,
 		"twin: dem step t=%.0f: %d iterations, ratio %.2e, refactors %d, broken %d; %d "
-		"particles with no closed contact carry %.0f %% of the unbalanced force, the beam "
-		"%.0f %%\n",
+		"particles with no closed contact carry %.0f %% of the unbalanced force, the %d "
+		"pressing on the mould's floor %.0f %%, the %d on its sides %.0f %%, the beam %.0f "
+		"%%\n",
 		t, it, ratio, d->refactors, d->broken, loose, all > 0 ? 100 * on_loose / all : 0,
+		nfloor, all > 0 ? 100 * on_floor / all : 0, nside, all > 0 ? 100 * on_side / all : 0,
 		all > 0 ? 100 * on_beam / all : 0);
 	free(held);
+	free(walled);
 }
 
 /* Anderson mixing on the fixed point u -> u + K⁻¹ R(u), whose residual F (K⁻¹ R) is in du;
