@@ -17,6 +17,8 @@
 	} while (0)
 
 static const char *const gravel_names[] = {"dem", "linear", "mc", "none", NULL};
+/* mould.dem_walls, in enum tw_dem_walls' order */
+static const char *const walls_names[] = {"friction", "floor", "held", NULL};
 
 const char *tc_gravel_name(enum tc_gravel_model g)
 {
@@ -707,10 +709,15 @@ int tw_cfg_load(struct tw_cfg *c, const struct tc_config *rig, const struct tc_t
 	g = group(&cx, tw, "mould", &rc);
 	CHK(rc);
 	c->wall_friction = 0.45;
+	c->dem_walls = TW_WALLS_FRICTION;
 	if (g) {
-		static const char *const mk[] = {"wall_friction", NULL};
+		static const char *const mk[] = {"wall_friction", "dem_walls", NULL};
+		int wm;
+
 		CHK(tc_cfg_only(&cx, g, mk));
 		CHK(tc_cfg_number(&cx, g, "wall_friction", 0, 0.45, 0, 5, "", &c->wall_friction));
+		CHK(tc_cfg_choice(&cx, g, "dem_walls", 0, "friction", walls_names, &wm));
+		c->dem_walls = wm;
 	}
 	g = group(&cx, tw, "dem", &rc);
 	CHK(rc);

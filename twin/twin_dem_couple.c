@@ -74,6 +74,7 @@ struct cont {
 	unsigned char pbi;    /* the crust's parallel bond holds (pb, until it breaks) */
 	unsigned char cb0;    /* a gravel pair bonded when the layer was made (dem.bond_*) */
 	unsigned char cb;     /* ... whose contact bond holds (until it breaks, for good) */
+	unsigned char held;   /* a wall contact the mould holds (mould.dem_walls) */
 	unsigned char open;   /* last state: no normal force */
 	unsigned char slip;   /* last state: sliding */
 	unsigned char rslip;  /* last state: rolling (the rolling moment at its cap) */
@@ -801,6 +802,10 @@ static int create_on(struct tw_demc **out, struct tw_specimen *sp, struct tw_pac
 		 * different overlaps (10⁻³ of a radius), so they are kept as made */
 		c->fn0 = c->fn0r = q->fn * fscale;
 		c->gap0 = c->gap0r = q->gap;
+		/* wall 4 is the floor (axis 2, its normal down) */
+		if (c->type == C_WALL && c->fn0 > 0 &&
+		    (cf->dem_walls == TW_WALLS_HELD || (cf->dem_walls == TW_WALLS_FLOOR && c->j == 4)))
+			c->held = c->bonded = 1;
 		/* the force at rest stored is on j (pairs) or on the particle (walls: the wall's
 		 * tangential force on the particle) */
 		for (int a = 0; a < 3; a++)
@@ -904,6 +909,8 @@ void tw_demc_reset(struct tw_demc *d)
 		c->cb = c->cb0;
 		if (c->type == C_PAIR)
 			c->bonded = c->pbi || c->cb;
+		if (c->type == C_WALL)
+			c->bonded = c->held;
 		if (c->type == C_BOND) {
 			c->bonded = 1;
 			c->kn = c->kn0;
@@ -1215,7 +1222,7 @@ static int break_bonds(struct tw_demc *d)
 		double sn, ss, ft[3], fn;
 		int hooked;
 
-		if (!c->bonded)
+		if (!c->bonded || c->type == C_WALL) /* the mould holds for good */
 			continue;
 		if (c->type == C_BOND) {
 			bond_stress(d, c, &sn, &ss, &b, &hooked);

@@ -18,6 +18,11 @@
 
 /* ---- configuration (twin_config.c) --------------------------------------------------------- */
 
+/* How the DEM composite's mould holds the particles touching it at rest (mould.dem_walls):
+ * by Coulomb friction, compression only; its floor held (no sliding, tension carried, never
+ * breaking) and its sides by friction; or every wall held, as the continuum gravel's are. */
+enum tw_dem_walls { TW_WALLS_FRICTION, TW_WALLS_FLOOR, TW_WALLS_HELD };
+
 struct tw_cfg {
 	char path[TC_PATH_LEN];
 	/* geometry, m */
@@ -43,6 +48,7 @@ struct tw_cfg {
 	double alpha0;	     /* constant α without alpha_T, 10⁻⁶/°C (NaN: mean of the free rows) */
 	/* mould */
 	double wall_friction;
+	int dem_walls; /* the DEM's mould walls: TW_WALLS_* */
 	/* DEM gravel */
 	double size_cut, dmax;	/* m */
 	/* the fines phase (twin_dem_pack.c): the gradation finer than this (or than the cut) is

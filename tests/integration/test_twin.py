@@ -652,6 +652,26 @@ class DemSolveConvergence(TempDirTest):
         # one update at least, and no more at a ratio met at once
         self.assertEqual(s["mean_iterations"], 1.0)
 
+    def test_the_mould_holding_the_layer_restrains_the_beam_and_the_solve_converges(self):
+        # the calibrated DEM on its frictional mould: the beam drags the layer off its walls
+        free = json.loads(self.twin("--json").stdout)
+        self.edit("twin.conf", 'dem_walls = "friction";', 'dem_walls = "held";')
+        held = json.loads(self.twin("--json").stdout)
+        # held as the continuum gravel's walls hold it, the layer restrains the beam (0.024
+        # on this coarse packing against 0.0005) and its solve meets the tolerance where
+        # the frictional mould's leaves most steps above it
+        self.assertLess(abs(free["R"]), 0.005, free)
+        self.assertGreater(held["R"], 0.015, held)
+        self.assertGreater(free["solve"]["unconverged"], free["solve"]["steps"] // 2, free)
+        self.assertLessEqual(held["solve"]["unconverged"], 3, held)
+        # the free beams do not touch the mould
+        self.assertEqual(held["alpha"]["free-1/5"], free["alpha"]["free-1/5"])
+        self.edit("twin.conf", 'dem_walls = "held";', 'dem_walls = "glued";')
+        p = run(["twin", "--rig", self.rig, "--cache", self.cache, "--gravel", "dem"] +
+                self.COARSE, check=2)
+        self.assertIn('twin.mould.dem_walls: expected one of "friction", "floor", "held", '
+                      'got "glued"', p.stderr)
+
     def test_the_gravel_s_contact_bonds_are_counted(self):
         self.set_dem(bond_tensile_kPa=1.0, bond_shear_kPa=1.0)
         b = json.loads(self.twin("--json").stdout)["gravel_bonds"]
