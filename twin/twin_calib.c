@@ -253,6 +253,14 @@ int tc_twin_calibrate(const struct tc_config *rig, const struct tc_twin_opts *o,
 				      rig->mixture.name);
 	if (c.ncal == 0)
 		return tc_err(-EINVAL, "%s: twin.calibration.params names no parameter", c.path);
+	for (int i = 0; i < c.ncal; i++) {
+		char what[600];
+
+		snprintf(what, sizeof(what), "%s: twin.calibration.params", c.path);
+		rc = tw_cfg_param_enabled(&c, c.cal[i], what);
+		if (rc < 0)
+			return rc;
+	}
 	/* --gravel, else twin.calibration.gravel, else the twin's model */
 	cb.gravel = o && o->gravel ? o->gravel
 				   : c.cal_gravel >= 0 ? tc_gravel_name((enum tc_gravel_model)c.cal_gravel)

@@ -263,8 +263,42 @@ static const struct tw_param_entry tw_params[] = {
 	{"dem.bond_strength_kPa", offsetof(struct tw_cfg, bond_sn), 1e3, 0, 1e5, 0, 1},
 };
 
-/* The table's entry of a parameter, or an error that lists the known names. */
-static int param_entry(const char *name, const struct tw_param_entry **out)
+/* An effect's parameter, EFFECT.PARAM (its value in tw_cfg.p, in its own unit and within its
+ * own bounds, `tcrig twin --effects-list`): 1 and its entry in *out, 0 if name is not one. */
+static int effect_param_entry(const char *name, struct tw_param_entry *out)
+{
+	const char *dot = strchr(name, '.');
+	char eff[64];
+	int e;
+
+	if (!dot || (size_t)(dot - name) >= sizeof(eff))
+		return 0;
+	memcpy(eff, name, (size_t)(dot - name));
+	eff[dot - name] = 0;
+	e = tc_effect_index(eff);
+	if (e < 0)
+		return 0;
+	for (int i = 0; i < tc_effect_at(e)->nparam && i < TC_EFFECT_MAX_PARAMS; i++) {
+		const struct tc_effect_param *q = &tc_effect_at(e)->param[i];
+
+		if (strcmp(q->name, dot + 1) == 0) {
+			*out = (struct tw_param_entry){
+				.name = name,
+				.off = offsetof(struct tw_cfg, p) +
+				       ((size_t)e * TC_EFFECT_MAX_PARAMS + (size_t)i) * sizeof(double),
+				.scale = 1,
+				.lo = q->lo,
+				.hi = q->hi,
+			};
+			return 1;
+		}
+	}
+	return 0;
+}
+
+/* A parameter's entry: one of tw_params, or an effect's EFFECT.PARAM; else an error that
+ * lists the known names. */
+static int param_entry(const char *name, struct tw_param_entry *out)
 {
 	char known[512];
 	size_t len = 0;
@@ -273,27 +307,32 @@ static int param_entry(const char *name, const struct tw_param_entry **out)
 		const struct tw_param_entry *e = &tw_params[i];
 
 		if (strcmp(e->name, name) == 0) {
-			*out = e;
+			*out = *e;
 			return 0;
 		}
 		len += (size_t)snprintf(known + len, len < sizeof(known) ? sizeof(known) - len : 0,
 					"%s%s", i ? ", " : "", e->name);
 	}
-	return tc_err(-EINVAL, "no calibration parameter \"%s\" (known: %s)", name, known);
+	if (effect_param_entry(name, out))
+		return 0;
+	return tc_err(-EINVAL,
+		      "no calibration parameter \"%s\" (known: %s, or an effect's EFFECT.PARAM: "
+		      "tcrig twin --effects-list)",
+		      name, known);
 }
 
 int tw_cfg_param(struct tw_cfg *c, const char *name, double **addr, double *scale, double *lo,
 		 double *hi)
 {
-	const struct tw_param_entry *e;
+	struct tw_param_entry e;
 	int rc = param_entry(name, &e);
 
 	if (rc < 0)
 		return rc;
-	*addr = (double *)((char *)c + e->off);
-	*scale = e->scale;
-	*lo = e->lo;
-	*hi = e->hi;
+	*addr = (double *)((char *)c + e.off);
+	*scale = e.scale;
+	*lo = e.lo;
+	*hi = e.hi;
 	return 0;
 }
 
@@ -305,15 +344,53 @@ static void entry_set(const struct tw_param_entry *e, struct tw_cfg *c, double v
 		c->bond_ss = v * e->scale;
 }
 
+int tw_cfg_param_enabled(const struct tw_cfg *c, const char *name, const char *what)
+{
+	struct tw_param_entry e;
+	const char *dot = strchr(name, '.');
+	char eff[64];
+
+	if (!effect_param_entry(name, &e))
+		return 0;
+	snprintf(eff, sizeof(eff), "%.*s", (int)(dot - name), name);
+	if (c->enabled[tc_effect_index(eff)])
+		return 0;
+	return tc_err(-EINVAL, "%s: %s: the effect %s is not enabled (twin.effects.enabled, or "
+			       "--effects)",
+		      what, name, eff);
+}
+
 int tw_cfg_param_set(struct tw_cfg *c, const char *name, double v)
 {
-	const struct tw_param_entry *e;
+	struct tw_param_entry e;
 	int rc = param_entry(name, &e);
 
 	if (rc < 0)
 		return rc;
-	entry_set(e, c, v);
+	entry_set(&e, c, v);
 	return 0;
+}
+
+/* A calibrated block's name (the parameter's with its dot as an underscore: gravel_E_MPa,
+ * relaxation_log10_tau_s, pore_freeze_water) and its entry: the first underscore that makes a
+ * known name. */
+static int calibrated_entry(const char *nm, struct tw_param_entry *out)
+{
+	char name[96];
+
+	tc_strlcpy(name, nm, sizeof(name));
+	for (char *u = strchr(name, '_'); u; u = strchr(u + 1, '_')) {
+		struct tw_param_entry e;
+		int known = 0;
+
+		*u = '.';
+		for (size_t i = 0; i < TC_ARRAY_SIZE(tw_params) && !known; i++)
+			known = strcmp(tw_params[i].name, name) == 0;
+		if (known || effect_param_entry(name, &e))
+			return param_entry(name, out);
+		*u = '_';
+	}
+	return param_entry(nm, out);
 }
 
 /* A calibrated block's values (names with the dot as an underscore) into c: "calibrated"
@@ -332,25 +409,19 @@ static int apply_calibrated(const struct tc_cfg_ctx *cx, const config_setting_t 
 	for (int i = 0; i < config_setting_length(cal); i++) {
 		const config_setting_t *s = config_setting_get_elem(cal, (unsigned)i);
 		const char *nm = config_setting_name(s);
-		const struct tw_param_entry *e;
-		char name[64];
+		struct tw_param_entry e;
 		double *a, v;
-		char *dot;
 
-		tc_strlcpy(name, nm, sizeof(name));
-		dot = strchr(name, '_');
-		if (dot)
-			*dot = '.';
-		if (param_entry(name, &e) < 0)
+		if (calibrated_entry(nm, &e) < 0)
 			return tc_err_prefix(-EINVAL, "%s",
 					     tc_cfg_where(cx, s, where, sizeof(where)));
-		TRY(tc_cfg_number(cx, cal, nm, 1, 0, e->lo, e->hi, "", &v));
-		a = (double *)((char *)c + e->off);
-		if (e->own_model && c->ncal_own < (int)TC_ARRAY_SIZE(c->cal_own_off)) {
-			c->cal_own_off[c->ncal_own] = e->off;
+		TRY(tc_cfg_number(cx, cal, nm, 1, 0, e.lo, e.hi, "", &v));
+		a = (double *)((char *)c + e.off);
+		if (e.own_model && c->ncal_own < (int)TC_ARRAY_SIZE(c->cal_own_off)) {
+			c->cal_own_off[c->ncal_own] = e.off;
 			c->cal_own_was[c->ncal_own++] = *a;
 		}
-		entry_set(e, c, v);
+		entry_set(&e, c, v);
 	}
 	return 0;
 }
@@ -777,6 +848,7 @@ out:
 			double *a, sc, lo, hi;
 
 			TRY(tw_cfg_param(c, o->set_name[i], &a, &sc, &lo, &hi));
+			TRY(tw_cfg_param_enabled(c, o->set_name[i], "--set"));
 			if (!(o->set_value[i] >= lo && o->set_value[i] <= hi))
 				return tc_err(-EINVAL, "%s = %g: expected [%g, %g]", o->set_name[i],
 					      o->set_value[i], lo, hi);

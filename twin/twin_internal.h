@@ -119,6 +119,9 @@ int tw_cfg_param(struct tw_cfg *c, const char *name, double **addr, double *scal
 /* Sets the parameter to v (config units), and what it sets with it (dem.bond_strength_kPa:
  * both bond strengths); 0 or -EINVAL for an unknown name. */
 int tw_cfg_param_set(struct tw_cfg *c, const char *name, double v);
+/* An effect's parameter (EFFECT.PARAM) acts only with its effect enabled: an error naming
+ * `what` (the option or key that gave it) if it is not; 0 for every other parameter. */
+int tw_cfg_param_enabled(const struct tw_cfg *c, const char *name, const char *what);
 int tw_cfg_effects_text(const struct tw_cfg *c, char *buf, size_t n);
 int tw_cfg_effects_list(const struct tw_cfg *c, const int *which, char *buf, size_t n);
 

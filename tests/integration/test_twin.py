@@ -237,6 +237,52 @@ class TwinCalibrated(TempDirTest):
         self.assertGreater(float(iso.group(2)), free + 2)
 
 
+class EffectParametersAsCalibrationParameters(TempDirTest):
+    """An effect's parameters (EFFECT.PARAM) are calibration parameters like the model's: by
+    --set, in a calibrated block (its dot an underscore, whatever underscores the names have),
+    in calibration.params; refused, by name, while their effect is off."""
+    ARGS = ["--gravel", "linear", "--final", "0", "--json", "--set", "gravel.E_MPa=281.2",
+            "--set", "gravel.Ev_ratio=1"]
+
+    def twin(self, *args, check=0):
+        return run(["twin", "--rig", self.rig] + self.ARGS + list(args), check=check)
+
+    def test_relaxation_by_set_by_block_and_refused_while_off(self):
+        elastic = json.loads(self.twin().stdout)
+        by_set = json.loads(self.twin("--effects", "alpha_T,relaxation", "--set",
+                                      "relaxation.g=0.9", "--set",
+                                      "relaxation.log10_tau_s=2").stdout)
+        # most of the asphalt's modulus relaxes: the gravel holds it back more
+        self.assertGreater(by_set["R"], elastic["R"] + 0.05, (elastic["R"], by_set["R"]))
+        self.edit("twin.conf", 'enabled = ["alpha_T"];', 'enabled = ["alpha_T", "relaxation"];')
+        self.edit("twin.conf", "    gravel_Ev_ratio = 3.88694;",
+                  "    gravel_Ev_ratio = 3.88694;\n"
+                  "    relaxation_g = 0.9; relaxation_log10_tau_s = 2.0;")
+        by_block = json.loads(self.twin().stdout)
+        self.assertEqual(by_block["R"], by_set["R"])
+        self.assertEqual(by_block["alpha"], by_set["alpha"])
+        # an effect whose name has an underscore of its own
+        self.edit("twin.conf", 'enabled = ["alpha_T", "relaxation"];',
+                  'enabled = ["alpha_T", "relaxation", "gravel_contraction"];')
+        self.edit("twin.conf", "relaxation_log10_tau_s = 2.0;",
+                  "relaxation_log10_tau_s = 2.0; gravel_contraction_alpha = 20.0;")
+        shrunk = json.loads(self.twin().stdout)
+        self.assertEqual(shrunk["alpha"],
+                         json.loads(self.twin("--set", "gravel_contraction.alpha=20").stdout)
+                         ["alpha"])
+        self.assertNotEqual(shrunk["alpha"], by_set["alpha"])
+        # refused by name while the effect is off, and an unknown one with the known names
+        p = self.twin("--effects", "alpha_T", "--set", "relaxation.g=0.5", check=2)
+        self.assertIn("--set: relaxation.g: the effect relaxation is not enabled "
+                      "(twin.effects.enabled, or --effects)", p.stderr)
+        p = self.twin("--set", "relaxation.gee=0.5", check=2)
+        self.assertIn('no calibration parameter "relaxation.gee" (known: dem.contact_modulus_MPa',
+                      p.stderr)
+        self.assertIn("or an effect's EFFECT.PARAM: tcrig twin --effects-list)", p.stderr)
+        p = self.twin("--effects", "alpha_T,relaxation", "--set", "relaxation.g=1.5", check=2)
+        self.assertIn("relaxation.g = 1.5: expected [0, 0.95]", p.stderr)
+
+
 class TwinCalibrate(TempDirTest):
     def test_calibrate_fits_the_gravel_and_meets_the_six_rows(self):
         """`tcrig twin --calibrate` on a coarse twin (12.5 mm zones, 120 s heat steps), from a

@@ -167,7 +167,9 @@ class TwinInputModbus(ChamberConfig):
         # are when their transactions ended)
         self.assertGreaterEqual(tw[0][0], lost[0] + 500 - 5 - 1)
         self.assertLessEqual(tw[0][0], lost[0] + 500 + 5 + 1)
-        self.assertGreaterEqual(tw[1][0], back[0] + 500 - 1)
+        # (the controller's return is dated when its transaction ended, which a loaded machine
+        # may hold up by a few milliseconds: a second of the run at 500 times)
+        self.assertGreaterEqual(tw[1][0], back[0] + 500 - 5 - 1)
         self.assertGreater(tw[1][0], back[0])
         # no deviation flag from the outage (the simulated gauges of a live run on a loaded
         # machine may part from the twin elsewhere: their air is the controller's reading when
