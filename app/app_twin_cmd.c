@@ -51,7 +51,8 @@ static void usage(FILE *f)
 		   "                  dem calibrated block (docs/twin-triaxial.md); exit 1, nothing\n"
 		   "                  written, when a target is not met\n"
 		   "  --force         replace an existing --report file, or a dem calibrated block\n"
-		   "  --fit-alpha     fit alpha_T to the mixture's free rows and write them to its\n"
+		   "  --fit-alpha     fit alpha_T so that the twin's free beams (its effects as\n"
+		   "                  enabled) meet the mixture's free rows, and write them to its\n"
 		   "                  material file (material.twin.alpha_T)\n");
 }
 
@@ -548,12 +549,14 @@ static int write_alpha(const char *path, const double *p, const struct tc_effect
 	return 0;
 }
 
-static int cmd_fit_alpha(const struct tc_config *cfg, const char *mixture)
+static int cmd_fit_alpha(const struct tc_config *cfg, const struct tc_twin_opts *o,
+			 const char *mixture)
 {
 	const struct tc_effect_ops *ops = tc_effect_find("alpha_T");
-	double p[6], worst;
+	struct tc_alpha_fit fit;
+	double p[6];
 	char path[TC_PATH_LEN * 2];
-	int rc = ops ? tc_twin_fit_alpha(cfg, p, &worst) : -ENOENT;
+	int rc = ops ? tc_twin_fit_alpha(cfg, o, p, &fit) : -ENOENT;
 
 	if (rc < 0)
 		return rc;
@@ -562,10 +565,16 @@ static int cmd_fit_alpha(const struct tc_config *cfg, const char *mixture)
 	rc = write_alpha(path, p, ops);
 	if (rc < 0)
 		return rc;
-	printf("alpha_T for %s (largest misfit to the free rows %.2f %%), written to %s:\n",
-	       cfg->mixture.name, 100 * worst, path);
+	printf("alpha_T for %s (the twin's free beams' largest misfit to the free rows %.2f %%, "
+	       "after %d fit%s of the closed form), written to %s:\n",
+	       cfg->mixture.name, 100 * fit.twin_worst, fit.rounds, fit.rounds > 1 ? "s" : "", path);
 	for (int i = 0; i < ops->nparam; i++)
 		printf("  %-15s %9.4f %s\n", ops->param[i].name, p[i], ops->param[i].unit);
+	printf("  the twin's free beams (10⁻⁶/°C, its effects as enabled):\n");
+	for (int k = 0; k < TC_N_INTERVALS; k++)
+		printf("    to %5.1f °C   1/5 %6.2f (lab %6.2f)   3/5 %6.2f (lab %6.2f)\n",
+		       cfg->mixture.ref.final_C[k], fit.twin[k][0], cfg->mixture.ref.free_1_5[k],
+		       fit.twin[k][1], cfg->mixture.ref.free_3_5[k]);
 	return 0;
 }
 
@@ -645,7 +654,7 @@ int tc_cmd_twin(int argc, char **argv)
 	if (rc >= 0 && isfinite(a.final_C))
 		rc = tc_config_set_final(&cfg, a.final_C);
 	if (rc >= 0 && a.fit_alpha)
-		rc = cmd_fit_alpha(&cfg, a.mixture);
+		rc = cmd_fit_alpha(&cfg, &a.o, a.mixture);
 	else if (rc >= 0 && a.calibrate)
 		rc = cmd_calibrate(&cfg, &a);
 	else if (rc >= 0 && a.calibrate_dem)

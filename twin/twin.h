@@ -196,8 +196,18 @@ int tc_twin_calibration_write(const char *twin_conf, const struct tc_calib_resul
 
 /* Fits alpha_T's six parameters to the mixture's free-beam rows (RIG.md Table 3): the free
  * beam at a uniform temperature at the end of the final hold reads ε_th(T_f, d) at each gauge.
- * Returns the largest relative misfit. */
-int tc_twin_fit_alpha(const struct tc_config *rig, double p[6], double *worst);
+ * With o, the twin's own free beams (its enabled effects, relaxation among them) then run the
+ * three programs, and the rows the closed form is fitted to are corrected by what the twin
+ * reads against it, until the twin's free beams meet the lab's rows (fit->rounds). */
+struct tc_alpha_fit {
+	double closed_worst; /* the closed form's largest relative misfit to the rows it meets
+			     * (the lab's, corrected after the first round) */
+	double twin_worst;   /* the twin's free beams' (NaN without o) */
+	double twin[3][2];   /* the twin's free α (10⁻⁶/°C) per interval, 1/5 and 3/5 */
+	int rounds;	     /* fits made (1: the closed form's alone) */
+};
+int tc_twin_fit_alpha(const struct tc_config *rig, const struct tc_twin_opts *o, double p[6],
+		      struct tc_alpha_fit *fit);
 
 /* One test of the triaxial check: the monotonic curve (the unload-reload cycle left out) with
  * at most TC_TRIAX_POINTS points, and the figures read from it. */

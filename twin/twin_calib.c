@@ -23,7 +23,8 @@
 
 struct alpha_fit {
 	const struct tc_effect_ops *ops;
-	const struct tc_reference_alpha *ref;
+	double free_1_5[3], free_3_5[3]; /* the rows the closed form meets */
+	const double *final_C;
 	double T0;
 };
 
@@ -35,60 +36,57 @@ static void alpha_params(const gsl_vector *x, double p[6])
 	p[1] = 0.2 + exp(p[1]);
 }
 
+/* The closed form's α at an interval's gauge (g 0: 1/5, 1: 3/5). */
+static double alpha_closed(const struct alpha_fit *a, const double p[6], int k, int g)
+{
+	double Tf = a->final_C[k];
+
+	return a->ops->thermal_strain(p, Tf, a->T0, g ? 0.6 : 0.2, 0) / (Tf - a->T0);
+}
+
 static int alpha_f(const gsl_vector *x, void *data, gsl_vector *f)
 {
 	const struct alpha_fit *a = data;
 	double p[6];
 
 	alpha_params(x, p);
-	for (int k = 0; k < TC_N_INTERVALS; k++) {
-		double Tf = a->ref->final_C[k];
+	for (int k = 0; k < TC_N_INTERVALS; k++)
 		for (int g = 0; g < 2; g++) {
-			double d = g ? 0.6 : 0.2, meas = g ? a->ref->free_3_5[k] : a->ref->free_1_5[k];
-			double e = a->ops->thermal_strain(p, Tf, a->T0, d, 0);
-			double model = e / (Tf - a->T0);
+			double meas = g ? a->free_3_5[k] : a->free_1_5[k];
 
-			gsl_vector_set(f, (size_t)(2 * k + g), (model - meas) / meas);
+			gsl_vector_set(f, (size_t)(2 * k + g), (alpha_closed(a, p, k, g) - meas) / meas);
 		}
-	}
 	return GSL_SUCCESS;
 }
 
-int tc_twin_fit_alpha(const struct tc_config *rig, double out[6], double *worst)
+/* The closed form fitted to a's rows from a few starting glass transitions (the fit is local):
+ * the best within the parameters' bounds, and its largest relative misfit. */
+static int fit_closed(const struct alpha_fit *a, const struct tc_config *rig, double out[6],
+		      double *worst)
 {
-	const struct tc_reference_alpha *r = &rig->mixture.ref;
-	struct alpha_fit a = {tc_effect_find("alpha_T"), r, rig->program.initial_C};
 	const gsl_multifit_nlinear_type *T = gsl_multifit_nlinear_trust;
 	gsl_multifit_nlinear_parameters fp = gsl_multifit_nlinear_default_parameters();
 	gsl_multifit_nlinear_fdf fdf = {0};
 	double best = INFINITY, bestp[6] = {0};
 
-	if (!a.ops || !a.ops->thermal_strain)
-		return tc_err(-ENOENT, "alpha_T is not in this build");
-	for (int k = 0; k < TC_N_INTERVALS; k++)
-		if (!isfinite(r->free_1_5[k]) || !isfinite(r->free_3_5[k]))
-			return tc_err(-EINVAL, "material %s: the fit needs both free rows at all three "
-					       "intervals",
-				      rig->mixture.name);
 	fdf.f = alpha_f;
 	fdf.n = 6;
 	fdf.p = 6;
-	fdf.params = &a;
-	/* a few starting glass transitions: the fit is local */
+	fdf.params = (void *)a;
 	for (int start = 0; start < 7; start++) {
 		double Tg0 = 5 - 5 * start;
 		gsl_multifit_nlinear_workspace *w = gsl_multifit_nlinear_alloc(T, &fp, 6, 6);
 		gsl_vector *x = gsl_vector_alloc(6);
-		double tan_last = (r->free_1_5[2] * 30 - r->free_1_5[1] * 20) / 10;
-		double tan_last3 = (r->free_3_5[2] * 30 - r->free_3_5[1] * 20) / 10;
+		double tan_last = (a->free_1_5[2] * 30 - a->free_1_5[1] * 20) / 10;
+		double tan_last3 = (a->free_3_5[2] * 30 - a->free_3_5[1] * 20) / 10;
 		double p[6], chi;
 		int info;
 
 		/* α_l at the top/bottom from 1/5 and 3/5 linearly */
 		gsl_vector_set(x, 0, Tg0);
 		gsl_vector_set(x, 1, log(3.0));
-		gsl_vector_set(x, 2, r->free_1_5[0] + (r->free_1_5[0] - r->free_3_5[0]) / 2);
-		gsl_vector_set(x, 3, r->free_1_5[0] - 2 * (r->free_1_5[0] - r->free_3_5[0]));
+		gsl_vector_set(x, 2, a->free_1_5[0] + (a->free_1_5[0] - a->free_3_5[0]) / 2);
+		gsl_vector_set(x, 3, a->free_1_5[0] - 2 * (a->free_1_5[0] - a->free_3_5[0]));
 		gsl_vector_set(x, 4, tan_last + (tan_last - tan_last3) / 2);
 		gsl_vector_set(x, 5, tan_last - 2 * (tan_last - tan_last3));
 		gsl_multifit_nlinear_init(x, &fdf, w);
@@ -113,9 +111,138 @@ int tc_twin_fit_alpha(const struct tc_config *rig, double out[6], double *worst)
 		gsl_multifit_nlinear_free(w);
 	}
 	if (!isfinite(best))
-		return tc_err(-EDOM, "alpha_T: no fit within the parameters' bounds");
+		return tc_err(-EDOM, "alpha_T: no fit within the parameters' bounds (material %s)",
+			      rig->mixture.name);
 	memcpy(out, bestp, sizeof(bestp));
 	*worst = best;
+	return 0;
+}
+
+/* The twin's free beams with alpha_T at p, its other effects as o enables them, over the three
+ * programs (no gravel: the free beams do not touch one): α per interval at 1/5 and 3/5. */
+static int twin_free_rows(const struct tc_config *rig, const struct tc_twin_opts *o,
+			  const double p[6], double out[3][2])
+{
+	for (int k = 0; k < TC_N_INTERVALS; k++) {
+		struct tc_config cfg;
+		struct tc_twin_opts to = *o;
+		struct tc_twin_model *tw = NULL;
+		struct tc_twin_result res;
+		double *t = NULL, *air = NULL;
+		size_t n;
+		int rc = tc_config_load_text(&cfg, rig->text, rig->path), seen = 0;
+
+		if (rc < 0)
+			return rc;
+		tc_strlcpy(cfg.dir, rig->dir, sizeof(cfg.dir));
+		rc = tc_config_set_final(&cfg, rig->mixture.ref.final_C[k]);
+		to.gravel = "none";
+		to.quiet = 1;
+		if (rc >= 0)
+			rc = tc_twin_create(&tw, &cfg, &to);
+		if (rc >= 0)
+			rc = tc_twin_set_effect(tw, "alpha_T", 1, p);
+		if (rc >= 0)
+			rc = tc_twin_program_history(&cfg, &t, &air, &n);
+		if (rc >= 0)
+			rc = tc_twin_run(tw, t, air, n, NULL, &res);
+		for (int i = 0; rc >= 0 && i < res.nstrain; i++) {
+			const struct tc_channel_cfg *ch = &cfg.ch[res.strain_idx[i]];
+
+			if (strcmp(ch->specimen, "free") == 0) {
+				out[k][ch->depth_frac < 0.4 ? 0 : 1] = res.alpha[i];
+				seen |= ch->depth_frac < 0.4 ? 1 : 2;
+			}
+		}
+		if (rc >= 0 && seen != 3)
+			rc = tc_err(-EINVAL, "alpha_T: the rig has no free beam gauges at 1/5 and 3/5");
+		free(t);
+		free(air);
+		tc_twin_destroy(tw);
+		tc_config_free(&cfg);
+		if (rc < 0)
+			return rc;
+	}
+	return 0;
+}
+
+/* Rounds of the correction, and the twin's misfit at which it stops. */
+#define ALPHA_ROUNDS 6
+#define ALPHA_MET 5e-4
+
+int tc_twin_fit_alpha(const struct tc_config *rig, const struct tc_twin_opts *o, double out[6],
+		      struct tc_alpha_fit *fit)
+{
+	const struct tc_reference_alpha *r = &rig->mixture.ref;
+	struct alpha_fit a = {tc_effect_find("alpha_T"), {0}, {0}, r->final_C, rig->program.initial_C};
+	double p[6], worst, best = INFINITY;
+	int rc;
+
+	memset(fit, 0, sizeof(*fit));
+	fit->twin_worst = NAN;
+	if (!a.ops || !a.ops->thermal_strain)
+		return tc_err(-ENOENT, "alpha_T is not in this build");
+	for (int k = 0; k < TC_N_INTERVALS; k++) {
+		if (!isfinite(r->free_1_5[k]) || !isfinite(r->free_3_5[k]))
+			return tc_err(-EINVAL, "material %s: the fit needs both free rows at all three "
+					       "intervals",
+				      rig->mixture.name);
+		a.free_1_5[k] = r->free_1_5[k];
+		a.free_3_5[k] = r->free_3_5[k];
+	}
+	rc = fit_closed(&a, rig, p, &worst);
+	if (rc < 0)
+		return rc;
+	fit->rounds = 1;
+	fit->closed_worst = worst;
+	memcpy(out, p, sizeof(p));
+	if (!o)
+		return 0;
+	/* the twin's free beams against the rows; the rows the closed form meets corrected by
+	 * the twin's departure from it (multiplicatively: the departure is a share of α), and
+	 * fitted again, keeping the best the twin meets. The closed form's own misfit to the
+	 * rows is the floor: the twin meets them as well as the form can. */
+	for (;;) {
+		double tw[3][2], tw_worst = 0;
+
+		rc = twin_free_rows(rig, o, p, tw);
+		if (rc < 0)
+			return rc;
+		for (int k = 0; k < TC_N_INTERVALS; k++)
+			for (int g = 0; g < 2; g++) {
+				double meas = g ? r->free_3_5[k] : r->free_1_5[k];
+				double e = fabs(tw[k][g] / meas - 1);
+
+				if (e > tw_worst)
+					tw_worst = e;
+			}
+		if (getenv("TCRIG_TWIN_DEBUG"))
+			fprintf(stderr, "alpha_T: round %d: closed form %.3f %%, the twin %.3f %% "
+					"(%.2f %.2f %.2f / %.2f %.2f %.2f)\n",
+				fit->rounds, 100 * worst, 100 * tw_worst, tw[0][0], tw[1][0], tw[2][0],
+				tw[0][1], tw[1][1], tw[2][1]);
+		if (fit->rounds > 1 && tw_worst > 0.98 * best)
+			break; /* at the closed form's own floor */
+		if (tw_worst < best) {
+			best = tw_worst;
+			memcpy(out, p, sizeof(p));
+			memcpy(fit->twin, tw, sizeof(tw));
+			fit->twin_worst = tw_worst;
+			fit->closed_worst = worst;
+		}
+		if (tw_worst < ALPHA_MET || fit->rounds >= ALPHA_ROUNDS)
+			break;
+		/* the twin reads tw where the closed form reads closed: the closed form is to read
+		 * the rows over that departure */
+		for (int k = 0; k < TC_N_INTERVALS; k++) {
+			a.free_1_5[k] = r->free_1_5[k] * alpha_closed(&a, p, k, 0) / tw[k][0];
+			a.free_3_5[k] = r->free_3_5[k] * alpha_closed(&a, p, k, 1) / tw[k][1];
+		}
+		rc = fit_closed(&a, rig, p, &worst);
+		if (rc < 0)
+			return rc;
+		fit->rounds++;
+	}
 	return 0;
 }
 

@@ -283,6 +283,44 @@ class EffectParametersAsCalibrationParameters(TempDirTest):
         self.assertIn("relaxation.g = 1.5: expected [0, 0.95]", p.stderr)
 
 
+class FitAlphaWithTheTwinsAsphalt(TempDirTest):
+    """`tcrig twin --fit-alpha` fits alpha_T so that the twin's own free beams, with the
+    asphalt model the twin runs (relaxation on or off), meet the mixture's free rows: a
+    relaxing asphalt moves the free beams off the closed form (4 % at 0 °C at g 0.9), and the
+    fit takes that in."""
+
+    def free_rows(self):
+        out = {}
+        for final in FINALS:
+            j = json.loads(run(["twin", "--rig", self.rig, "--gravel", "none", "--final",
+                                str(final), "--json"], check=0).stdout)
+            out[final] = (j["alpha"]["free-1/5"], j["alpha"]["free-3/5"])
+        return out
+
+    def worst(self, rows):
+        return max(abs(rows[f][g] / FREE["SMA13"][name][i] - 1)
+                   for i, f in enumerate(FINALS)
+                   for g, name in enumerate(("free-1/5", "free-3/5")))
+
+    def test_the_fit_meets_the_free_rows_with_a_relaxing_asphalt(self):
+        self.edit("twin.conf", 'enabled = ["alpha_T"];',
+                  'enabled = ["alpha_T", "relaxation"]; relaxation = { g = 0.9; };')
+        before = self.worst(self.free_rows())
+        # the shipped alpha_T, fitted to an elastic asphalt, misses with this one
+        self.assertGreater(before, 0.03)
+        p = run(["twin", "--rig", self.rig, "--fit-alpha"], check=0)
+        self.assertRegex(p.stdout, r"the twin's free beams' largest misfit to the free rows "
+                                   r"0\.[0-2][0-9] %, after [2-6] fits of the closed form")
+        self.assertIn("to -20.0 °C   1/5", p.stdout)
+        with open(os.path.join(self.cfgdir, "materials", "SMA13.conf"), encoding="utf-8") as f:
+            self.assertIn("alpha_T fitted by `tcrig twin --fit-alpha`", f.read())
+        after = self.free_rows()
+        self.assertLess(self.worst(after), 0.003, after)
+        # what the fit printed is what the twin then reads
+        m = re.search(r"to -20\.0 °C   1/5 +([0-9.]+)", p.stdout)
+        self.assertAlmostEqual(float(m.group(1)), after[-20.0][0], delta=0.006)
+
+
 class TwinCalibrate(TempDirTest):
     def test_calibrate_fits_the_gravel_and_meets_the_six_rows(self):
         """`tcrig twin --calibrate` on a coarse twin (12.5 mm zones, 120 s heat steps), from a
