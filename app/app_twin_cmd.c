@@ -566,8 +566,9 @@ static int cmd_fit_alpha(const struct tc_config *cfg, const struct tc_twin_opts 
 	if (rc < 0)
 		return rc;
 	printf("alpha_T for %s (the twin's free beams' largest misfit to the free rows %.2f %%, "
-	       "after %d fit%s of the closed form), written to %s:\n",
-	       cfg->mixture.name, 100 * fit.twin_worst, fit.rounds, fit.rounds > 1 ? "s" : "", path);
+	       "after %d fit%s of the closed form; the form's own %.2f %%), written to %s:\n",
+	       cfg->mixture.name, 100 * fit.twin_worst, fit.rounds, fit.rounds > 1 ? "s" : "",
+	       100 * fit.closed_worst, path);
 	for (int i = 0; i < ops->nparam; i++)
 		printf("  %-15s %9.4f %s\n", ops->param[i].name, p[i], ops->param[i].unit);
 	printf("  the twin's free beams (10⁻⁶/°C, its effects as enabled):\n");

@@ -296,6 +296,17 @@ static int effect_param_entry(const char *name, struct tw_param_entry *out)
 	return 0;
 }
 
+/* A parameter's entry, silently: 1 for one of tw_params or an effect's EFFECT.PARAM, else 0. */
+static int find_entry(const char *name, struct tw_param_entry *out)
+{
+	for (size_t i = 0; i < TC_ARRAY_SIZE(tw_params); i++)
+		if (strcmp(tw_params[i].name, name) == 0) {
+			*out = tw_params[i];
+			return 1;
+		}
+	return effect_param_entry(name, out);
+}
+
 /* A parameter's entry: one of tw_params, or an effect's EFFECT.PARAM; else an error that
  * lists the known names. */
 static int param_entry(const char *name, struct tw_param_entry *out)
@@ -303,18 +314,11 @@ static int param_entry(const char *name, struct tw_param_entry *out)
 	char known[512];
 	size_t len = 0;
 
-	for (size_t i = 0; i < TC_ARRAY_SIZE(tw_params); i++) {
-		const struct tw_param_entry *e = &tw_params[i];
-
-		if (strcmp(e->name, name) == 0) {
-			*out = *e;
-			return 0;
-		}
-		len += (size_t)snprintf(known + len, len < sizeof(known) ? sizeof(known) - len : 0,
-					"%s%s", i ? ", " : "", e->name);
-	}
-	if (effect_param_entry(name, out))
+	if (find_entry(name, out))
 		return 0;
+	for (size_t i = 0; i < TC_ARRAY_SIZE(tw_params); i++)
+		len += (size_t)snprintf(known + len, len < sizeof(known) ? sizeof(known) - len : 0,
+					"%s%s", i ? ", " : "", tw_params[i].name);
 	return tc_err(-EINVAL,
 		      "no calibration parameter \"%s\" (known: %s, or an effect's EFFECT.PARAM: "
 		      "tcrig twin --effects-list)",
@@ -380,14 +384,9 @@ static int calibrated_entry(const char *nm, struct tw_param_entry *out)
 
 	tc_strlcpy(name, nm, sizeof(name));
 	for (char *u = strchr(name, '_'); u; u = strchr(u + 1, '_')) {
-		struct tw_param_entry e;
-		int known = 0;
-
 		*u = '.';
-		for (size_t i = 0; i < TC_ARRAY_SIZE(tw_params) && !known; i++)
-			known = strcmp(tw_params[i].name, name) == 0;
-		if (known || effect_param_entry(name, &e))
-			return param_entry(name, out);
+		if (find_entry(name, out))
+			return 0;
 		*u = '_';
 	}
 	return param_entry(nm, out);
@@ -420,6 +419,16 @@ static int apply_calibrated(const struct tc_cfg_ctx *cx, const config_setting_t 
 		if (e.own_model && c->ncal_own < (int)TC_ARRAY_SIZE(c->cal_own_off)) {
 			c->cal_own_off[c->ncal_own] = e.off;
 			c->cal_own_was[c->ncal_own++] = *a;
+		}
+		/* an effect's: kept over the mixture's material.twin, read after this */
+		if (e.off >= offsetof(struct tw_cfg, p) &&
+		    e.off < offsetof(struct tw_cfg, p) + sizeof(c->p)) {
+			if (c->ncal_eff >= (int)TC_ARRAY_SIZE(c->cal_eff_off))
+				return tc_err(-EINVAL, "%s: more than %d effect parameters calibrated",
+					      tc_cfg_where(cx, s, where, sizeof(where)),
+					      (int)TC_ARRAY_SIZE(c->cal_eff_off));
+			c->cal_eff_off[c->ncal_eff] = e.off;
+			c->cal_eff_val[c->ncal_eff++] = v;
 		}
 		entry_set(&e, c, v);
 	}
@@ -816,6 +825,9 @@ out:
 	c->alpha0 = mean_free_rows(&rig->mixture);
 	c->lid_stress = rig->mixture.density_kg_m3 * TW_G * c->beam[2];
 	TRY(parse_material_twin(rig, c));
+	/* a calibrated block's effect parameters over the mixture's own */
+	for (int i = 0; i < c->ncal_eff; i++)
+		*(double *)((char *)c + c->cal_eff_off[i]) = c->cal_eff_val[i];
 
 	/* command-line overrides */
 	if (o && o->gravel)

@@ -100,6 +100,11 @@ struct tw_cfg {
 	int ncal_own;
 	size_t cal_own_off[4]; /* offsets in this struct */
 	double cal_own_was[4];
+	/* the calibrated blocks' effect parameters (EFFECT.PARAM), applied again over the
+	 * mixture's material.twin values */
+	int ncal_eff;
+	size_t cal_eff_off[8];
+	double cal_eff_val[8];
 	char cache_dir[TC_PATH_LEN];
 	int quiet;
 };

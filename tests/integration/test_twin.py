@@ -271,6 +271,14 @@ class EffectParametersAsCalibrationParameters(TempDirTest):
                          json.loads(self.twin("--set", "gravel_contraction.alpha=20").stdout)
                          ["alpha"])
         self.assertNotEqual(shrunk["alpha"], by_set["alpha"])
+        # alpha_T's parameters are the mixture's (its material file): a calibrated block's
+        # value of one is kept over it, as --set's is
+        self.edit("twin.conf", "gravel_contraction_alpha = 20.0;",
+                  "gravel_contraction_alpha = 20.0; alpha_T_Tg_C = -15.0;")
+        glassy = json.loads(self.twin().stdout)
+        self.assertNotEqual(glassy["alpha"]["free-1/5"], shrunk["alpha"]["free-1/5"])
+        self.assertEqual(glassy["alpha"],
+                         json.loads(self.twin("--set", "alpha_T.Tg_C=-15").stdout)["alpha"])
         # refused by name while the effect is off, and an unknown one with the known names
         p = self.twin("--effects", "alpha_T", "--set", "relaxation.g=0.5", check=2)
         self.assertIn("--set: relaxation.g: the effect relaxation is not enabled "
@@ -310,7 +318,8 @@ class FitAlphaWithTheTwinsAsphalt(TempDirTest):
         self.assertGreater(before, 0.03)
         p = run(["twin", "--rig", self.rig, "--fit-alpha"], check=0)
         self.assertRegex(p.stdout, r"the twin's free beams' largest misfit to the free rows "
-                                   r"0\.[0-2][0-9] %, after [2-6] fits of the closed form")
+                                   r"0\.[0-2][0-9] %, after [2-6] fits of the closed form; "
+                                   r"the form's own 0\.[0-2][0-9] %")
         self.assertIn("to -20.0 °C   1/5", p.stdout)
         with open(os.path.join(self.cfgdir, "materials", "SMA13.conf"), encoding="utf-8") as f:
             self.assertIn("alpha_T fitted by `tcrig twin --fit-alpha`", f.read())
