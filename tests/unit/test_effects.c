@@ -1,7 +1,7 @@
 /*
  * test_effects.c - every effect of twin/effects/ against what its physics says in closed form,
  * through the registry as the twin calls it: the standard linear solid's relaxation under a held
- * strain, the bilinear softening of the bond, the ice's expansion and latent heat, the gravel's
+ * strain and its spectrum against the continuous box spectrum's, the bilinear softening of the bond, the ice's expansion and latent heat, the gravel's
  * contraction, a gauge's thermal output and drift, a sensor's first-order lag, the film's
  * coefficient; and the registry's own promises (names, bounds around the defaults, hooks set).
  */
@@ -11,6 +11,7 @@
 #include <cmocka.h>
 
 #include "tc_assert.h"
+#include <gsl/gsl_sf_expint.h>
 #include <math.h>
 #include <string.h>
 
@@ -119,6 +120,80 @@ static void relaxation_follows_the_standard_linear_solid(void **state)
 		o->stress_update(p, &z2, d);
 		assert_near(d[0], 0, 1e-30);
 	}
+}
+
+/* The spectrum: a zone held at ε, with `decades` w, relaxes as the continuous box spectrum of
+ * relaxation times over w decades centred on τ does, in closed form (Tobolsky's box):
+ * σ(t)/(E ε) = (1 − g) + g/(w ln 10) [E₁(t/τ_max) − E₁(t/τ_min)], E₁ from GSL; the effect's
+ * discrete arms meet it within 1 % of g at every time from 10⁻² τ_min to 10² τ_max. At 10 °C
+ * colder the whole spectrum is slower by the Arrhenius shift: the stress at t equals the
+ * reference temperature's at t / a_T. */
+static double held_stress_ratio(const struct tc_effect_ops *o, const double *p, double T_C,
+				double dt, int nstep)
+{
+	double st[6 * 8] = {0}, E = 7.5e9, eps = 100e-6, ev = 0;
+	struct tc_zone_ctx z = {.E_Pa = 7.5e9, .nu = 0.25, .dt_s = dt, .state = st, .T_C = T_C};
+
+	assert_true(o->nstate <= (int)TC_ARRAY_SIZE(st));
+	for (int s = 0; s < nstep; s++) {
+		double d[6] = {0};
+
+		memset(z.sig, 0, sizeof(z.sig));
+		z.sig[0] = E * (eps - ev);
+		o->stress_update(p, &z, d);
+		ev += d[0];
+	}
+	return (eps - ev) / eps;
+}
+
+/* E₁(x), 0 where GSL would underflow (e^-x below 1e-300) */
+static double expint_e1(double x)
+{
+	return x > 650 ? 0 : gsl_sf_expint_E1(x);
+}
+
+static void relaxation_spectrum_is_the_box_in_closed_form(void **state)
+{
+	const struct tc_effect_ops *o = tc_effect_find("relaxation");
+	double p[TC_EFFECT_MAX_PARAMS], g = 0.7, tref = -10;
+	const double widths[] = {1.0, 2.5, 4.0, 7.0};
+
+	(void)state;
+	defaults(o, p);
+	p[param_index(o, "g")] = g;
+	p[param_index(o, "log10_tau_s")] = 3.0;
+	p[param_index(o, "Tref_C")] = tref;
+	for (size_t k = 0; k < TC_ARRAY_SIZE(widths); k++) {
+		double w = widths[k], lmin = 3.0 - w / 2, lmax = 3.0 + w / 2;
+
+		p[param_index(o, "decades")] = w;
+		for (double lt = lmin - 2; lt <= lmax + 2; lt += 0.25) {
+			double t = pow(10.0, lt);
+			double box = (1 - g) + g / (w * log(10.0)) *
+					       (expint_e1(t / pow(10.0, lmax)) -
+						expint_e1(t / pow(10.0, lmin)));
+			/* one step: exact at a held strain whatever its length */
+			double got = held_stress_ratio(o, p, tref, t, 1);
+
+			if (fabs(got - box) > 0.01 * g)
+				fail_msg("decades %.1f, t 10^%.2f s: %.4f against the box's %.4f", w,
+					 lt, got, box);
+		}
+	}
+	/* colder by 10 °C: the same curve at t / a_T (log10 a_T = Ea/(2.303 R)(1/T - 1/Tref)) */
+	{
+		double Ea = p[param_index(o, "Ea_kJ_mol")], Rg = 8.314462618e-3;
+		double la = Ea / (log(10.0) * Rg) * (1 / (tref - 10 + 273.15) - 1 / (tref + 273.15));
+		double t = 1e4;
+
+		p[param_index(o, "decades")] = 4.0;
+		assert_true(la > 1.5 && la < 2.5); /* some two decades for 10 °C at 261 kJ/mol */
+		assert_near(held_stress_ratio(o, p, tref - 10, t, 1),
+			    held_stress_ratio(o, p, tref, t / pow(10.0, la), 1), 1e-9);
+	}
+	/* 0 decades is the standard linear solid above: one arm of time τ */
+	p[param_index(o, "decades")] = 0;
+	assert_near(held_stress_ratio(o, p, tref, 1000, 1), (1 - g) + g * exp(-1.0), 1e-12);
 }
 
 static void bond_softening_is_bilinear_and_irreversible(void **state)
@@ -242,6 +317,7 @@ int main(void)
 	const struct CMUnitTest tests[] = {
 		cmocka_unit_test(every_effect_is_registered_with_sane_parameters),
 		cmocka_unit_test(relaxation_follows_the_standard_linear_solid),
+		cmocka_unit_test(relaxation_spectrum_is_the_box_in_closed_form),
 		cmocka_unit_test(bond_softening_is_bilinear_and_irreversible),
 		cmocka_unit_test(pore_water_expands_and_releases_latent_heat_below_freezing),
 		cmocka_unit_test(gravel_contracts_at_its_coefficient),
