@@ -1207,6 +1207,22 @@ static void unbond_face(struct cont *c)
 	memcpy(c->sc, c->s, sizeof(c->sc));
 }
 
+/* TCRIG_TWIN_DEBUG: where a gravel contact bond broke, and by what (the pair's midpoint: its
+ * distance from the nearer end and side of the layer, its depth below the face) */
+static void debug_bond_break(const struct tw_demc *d, const struct cont *c, int tension)
+{
+	const struct tw_specimen *sp = d->sp;
+	double m[3];
+
+	for (int a = 0; a < 3; a++)
+		m[a] = 0.5 * (d->x[3 * c->i + a] + d->x[3 * c->j + a]);
+	fprintf(stderr,
+		"twin: dem contact bond broken in %s, %.0f mm from an end, %.0f mm from a side, "
+		"%.0f mm below the face\n",
+		tension ? "tension" : "shear", 1e3 * fmin(m[0], sp->L - m[0]),
+		1e3 * fmin(m[1], sp->W - m[1]), 1e3 * (sp->Hg - m[2]));
+}
+
 /* Breaks, at the last evaluation, every bond loaded beyond its strength (the bonds to the
  * beam and the crust's at their parallel bond's, a gravel contact bond at dem.bond_*: its
  * contact's tension over bond_sn π r̄², its shear force over bond_ss π r̄²; a strength of 0
@@ -1238,6 +1254,8 @@ static int break_bonds(struct tw_demc *d)
 			      (cf->bond_ss > 0 && norm3v(ft) > cf->bond_ss * c->abond))) {
 			c->cb = 0;
 			d->cb_broken++, nb++;
+			if (getenv("TCRIG_TWIN_DEBUG"))
+				debug_bond_break(d, c, -fn > cf->bond_sn * c->abond);
 		}
 		if (c->pbi) {
 			bond_stress(d, c, &sn, &ss, &b, &hooked);
