@@ -132,6 +132,7 @@ struct tw_demc {
 	double roll_mu;
 	int lag;	/* the contacts' limits held at the last exact evaluation's */
 	int stale;	/* since the reset: K's tangent is not known to be the contacts' */
+	int secant;	/* K is the matrix at rest less the bonds broken since the reset */
 	int debug_it;	/* TCRIG_TWIN_DEBUG=2: each update to stderr */
 	double last_ratio, worst_ratio;
 	/* the solve's convergence since the last reset (the state at rest is step 0) */
@@ -369,8 +370,15 @@ static unsigned char state_code(const struct cont *c)
 	return (unsigned char)(c->open ? 0 : 1 + c->slip) | (c->rslip ? 4 : 0);
 }
 
-/* The contact's 3 × 3 stiffness on δ. tangent 0: the matrix at rest (near pairs at NEAR_K of
- * their stiffness, a broken bond to the beam at none). tangent 1: the tangent of the contact's
+/* A pair bonded when the layer was made (contact bond or crust), its bonds broken since, and
+ * open at the last evaluation: the matrix at rest holds it as a near pair. */
+static int broken_open(const struct cont *c)
+{
+	return c->type == C_PAIR && (c->cb0 || c->pb) && !c->bonded && c->open;
+}
+
+/* The contact's 3 × 3 stiffness on δ. tangent 0: the matrix at rest (near pairs, and pairs
+ * whose bonds broke open, at NEAR_K of their stiffness, a broken bond to the beam at none). tangent 1: the tangent of the contact's
  * last state (semismooth Newton): an open contact none; a sliding one kn normally and, across
  * its sliding direction t, ks μ fn / |ft*| (the radial return's tangent, symmetric: the
  * dependence of the limit on fn left out), none along t. */
@@ -379,7 +387,7 @@ static void contact_C(const struct cont *c, int tangent, double C[3][3])
 	double kn = c->kn, ks = c->ks, kt = -1, t[3] = {0, 0, 0};
 
 	if (!tangent) {
-		if (c->type != C_BOND && !c->bonded && c->fn0 <= 0)
+		if (c->type != C_BOND && !c->bonded && (c->fn0 <= 0 || broken_open(c)))
 			kn *= NEAR_K, ks *= NEAR_K;
 		if (c->type == C_BOND && !c->bonded)
 			kn = ks = 1e-9 * c->kn;
@@ -409,7 +417,7 @@ static int add_rolling_K(struct tw_trip *tr, const struct cont *c, int tangent)
 	int rc = 0, di = 6 * c->i + 3, dj = 6 * c->j + 3;
 
 	if (!tangent) {
-		if (!c->bonded && c->fn0 <= 0)
+		if (!c->bonded && (c->fn0 <= 0 || broken_open(c)))
 			kr *= NEAR_K;
 	} else if (!c->bonded && c->open) {
 		kr = 0;
@@ -927,6 +935,10 @@ void tw_demc_reset(struct tw_demc *d)
 	d->run_steps = d->run_unconverged = d->run_iterations = 0;
 	d->at_reset = 1;
 	d->stale = 1; /* a run repeats the last: its first update refactors as the last's did */
+	if (d->secant) {
+		d->tangent = 1; /* the bonds are whole again: the fixed point refactors at rest */
+		d->secant = 0;
+	}
 }
 
 /* The solve at rest again, if nothing it depends on has changed: 1 if restored. */
@@ -1372,8 +1384,16 @@ static int solve_fixed_point(struct tw_demc *d, double *ratio)
 			rc = break_bonds(d);
 			if (rc == 0)
 				break;
-			hist = 0; /* a new problem: the history is another's */
+			/* a new problem: the history is another's, and the matrix at rest holds the
+			 * broken pairs that opened as it holds near pairs (a bond's stiffness left in
+			 * K where the contact now carries none stalls the iteration on that mode) */
+			hist = 0;
 			*ratio = residual(d, d->u, d->R);
+			rc = assemble(d, 0);
+			if (rc < 0)
+				return rc;
+			d->secant = 1;
+			d->refactors++;
 		}
 		if (it >= cf->dem_max_iter)
 			break;

@@ -765,6 +765,23 @@ class DemSolveConvergence(TempDirTest):
         self.assertIn('twin.mould.dem_walls: expected one of "friction", "floor", "held", '
                       'got "glued"', p.stderr)
 
+    def test_on_the_held_mould_the_steps_in_which_bonds_break_converge(self):
+        # to -20 °C the curling beam breaks contact bonds under its ends (13 of 868 on
+        # this coarse packing); each break restarts the step's iteration on the matrix at
+        # rest refactored without it, and with updates enough every step meets 10⁻⁵
+        self.edit("twin.conf", 'dem_walls = "friction";', 'dem_walls = "held";')
+        args = ["twin", "--rig", self.rig, "--cache", self.cache, "--gravel", "dem",
+                "--size-cut", "13.2", "--final", "-20", "--json"]
+        short = json.loads(run(args).stdout)
+        self.edit("twin.conf", "dem_max_iterations = 40;", "dem_max_iterations = 200;")
+        full = json.loads(run(args).stdout)
+        self.assertGreater(full["gravel_bonds"]["broken"], 5, full)
+        self.assertEqual(full["solve"]["unconverged"], 0, full)
+        self.assertLess(full["solve"]["worst_ratio"], 1e-5, full)
+        # at the shipped 40 a step of breaks runs out of updates (14 of 37 here)
+        self.assertGreater(short["solve"]["unconverged"], 3, short)
+        self.assertGreater(full["R"], 0.01, full)
+
     def test_the_gravel_s_contact_bonds_are_counted(self):
         self.set_dem(bond_tensile_kPa=1.0, bond_shear_kPa=1.0)
         b = json.loads(self.twin("--json").stdout)["gravel_bonds"]

@@ -131,7 +131,7 @@ static void relaxation_follows_the_standard_linear_solid(void **state)
 static double held_stress_ratio(const struct tc_effect_ops *o, const double *p, double T_C,
 				double dt, int nstep)
 {
-	double st[6 * 8] = {0}, E = 7.5e9, eps = 100e-6, ev = 0;
+	double st[6 * 12] = {0}, E = 7.5e9, eps = 100e-6, ev = 0;
 	struct tc_zone_ctx z = {.E_Pa = 7.5e9, .nu = 0.25, .dt_s = dt, .state = st, .T_C = T_C};
 
 	assert_true(o->nstate <= (int)TC_ARRAY_SIZE(st));
@@ -156,7 +156,7 @@ static void relaxation_spectrum_is_the_box_in_closed_form(void **state)
 {
 	const struct tc_effect_ops *o = tc_effect_find("relaxation");
 	double p[TC_EFFECT_MAX_PARAMS], g = 0.7, tref = -10;
-	const double widths[] = {1.0, 2.5, 4.0, 7.0};
+	const double widths[] = {1.0, 2.5, 4.0, 7.0, 11.0};
 
 	(void)state;
 	defaults(o, p);

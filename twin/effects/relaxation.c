@@ -6,7 +6,7 @@
  *
  * The relaxing part is a spectrum of Maxwell arms (a generalized Maxwell solid, the Prony
  * series of an asphalt's relaxation modulus): with `decades` = 0 one arm of time τ (the
- * standard linear solid); with `decades` = w > 0, n = 1 + ⌈w⌉ arms (at most 8, about one per
+ * standard linear solid); with `decades` = w > 0, n = 1 + ⌈w⌉ arms (at most 12, about one per
  * decade, as Prony fits of asphalt space them: Park and Schapery, Int. J. Solids Struct. 36,
  * 1999), of g/n each, each at the middle (in log τ) of its 1/n of a box of w decades centred
  * on τ: the box spectrum (Tobolsky's), whose relaxation modulus under a held strain is
@@ -40,7 +40,7 @@
 #include <math.h>
 
 enum { P_G, P_LOG_TAU, P_EA, P_TREF, P_DECADES };
-enum { MAX_ARMS = 8 };
+enum { MAX_ARMS = 12 };
 
 static const struct tc_effect_param params[] = {
 	{"g", 0.3, 0.0, 0.95, "", "fraction of the modulus that relaxes"},
