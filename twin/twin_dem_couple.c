@@ -34,8 +34,9 @@
  *  - Solution: small displacements about the packing at rest; the unknowns are the particles'
  *    translations and rotations and the beam's grid-point displacements. The residual R(u) is
  *    exact (opening, sliding, rolling at the cap, bond breakage). dem_tangent = 0: the fixed
- *    point u ← u + K⁻¹ R(u) on the stiffness at rest (CHOLMOD, factored once), Anderson
- *    mixing. dem_tangent = 1: semismooth Newton, K the tangent of the contacts' current
+ *    point u ← u + K⁻¹ R(u) with Anderson mixing, K (CHOLMOD) the stiffness at rest as a run
+ *    starts, made again for the contacts' states (open ones at NEAR_K) when a step has not
+ *    converged after REFACTOR_AFTER updates or bonds have broken. dem_tangent = 1: semismooth Newton, K the tangent of the contacts' current
  *    states, refactored (numerically) when a state changes, the update scaled by a line
  *    search on the energy with the friction and rolling limits held. Either stops at an
  *    unbalanced-force ratio (mean unbalanced force over mean contact force, PFC's `ratio`,
@@ -54,6 +55,11 @@
 #define AND_M 6
 #endif
 #define NEAR_K 0.05
+/* the fixed point's updates before K is made again for the contacts' states, if the step has
+ * not converged by then (a refactorisation costs some twenty updates on the shipped packing) */
+#ifndef REFACTOR_AFTER
+#define REFACTOR_AFTER 10
+#endif
 /* the Newton tangent: an open contact, and a sliding one along its sliding direction, at
  * this share of its stiffness (at none, a particle whose contacts have all opened, or one
  * sliding, would be held by the regularisation alone and the update sends it far: measured
@@ -79,6 +85,7 @@ struct cont {
 	unsigned char slip;   /* last state: sliding */
 	unsigned char rslip;  /* last state: rolling (the rolling moment at its cap) */
 	unsigned char kst;    /* the state K's tangent was made for (state_code) */
+	unsigned char knear;  /* K at rest (tangent 0) holds it at NEAR_K: open when assembled */
 	int i, j;	      /* particles; C_WALL: j = wall; C_BOND/C_FACE: j = face */
 	double n[3];	      /* unit normal from i to j */
 	double ai, aj;	      /* contact point distances from the centres along ±n */
@@ -132,7 +139,9 @@ struct tw_demc {
 	double roll_mu;
 	int lag;	/* the contacts' limits held at the last exact evaluation's */
 	int stale;	/* since the reset: K's tangent is not known to be the contacts' */
-	int secant;	/* K is the matrix at rest less the bonds broken since the reset */
+	int k_is_rest;	 /* K is the fixed point's matrix at rest */
+	int k_rest_mode; /* assemble: hold the contacts as at rest */
+	int want_rest;	 /* since the reset: the fixed point's next K is the matrix at rest */
 	int debug_it;	/* TCRIG_TWIN_DEBUG=2: each update to stderr */
 	double last_ratio, worst_ratio;
 	/* the solve's convergence since the last reset (the state at rest is step 0) */
@@ -370,15 +379,22 @@ static unsigned char state_code(const struct cont *c)
 	return (unsigned char)(c->open ? 0 : 1 + c->slip) | (c->rslip ? 4 : 0);
 }
 
-/* A pair bonded when the layer was made (contact bond or crust), its bonds broken since, and
- * open at the last evaluation: the matrix at rest holds it as a near pair. */
-static int broken_open(const struct cont *c)
+/* Whether the fixed point's matrix holds a contact at NEAR_K of its stiffness: an unbonded
+ * contact open at the last evaluation (at rest: one that carries no force there, a near
+ * pair). The matrix follows the contacts' states from step to step (the fixed point
+ * refactors it when one has changed since it was assembled): a contact closed since rest
+ * with K holding it at NEAR_K throws the iteration far and stalls it (a particle growing
+ * against its neighbours), one open since with its full stiffness in K stalls it too (a
+ * broken bond). */
+static int near_in_K(const struct tw_demc *d, const struct cont *c)
 {
-	return c->type == C_PAIR && (c->cb0 || c->pb) && !c->bonded && c->open;
+	if (c->type == C_BOND || c->bonded)
+		return 0;
+	return d->k_rest_mode ? c->fn0 <= 0 : c->open;
 }
 
-/* The contact's 3 × 3 stiffness on δ. tangent 0: the matrix at rest (near pairs, and pairs
- * whose bonds broke open, at NEAR_K of their stiffness, a broken bond to the beam at none). tangent 1: the tangent of the contact's
+/* The contact's 3 × 3 stiffness on δ. tangent 0: the fixed point's matrix (the contacts open
+ * when it was assembled at NEAR_K of their stiffness, a broken bond to the beam at none). tangent 1: the tangent of the contact's
  * last state (semismooth Newton): an open contact none; a sliding one kn normally and, across
  * its sliding direction t, ks μ fn / |ft*| (the radial return's tangent, symmetric: the
  * dependence of the limit on fn left out), none along t. */
@@ -387,7 +403,7 @@ static void contact_C(const struct cont *c, int tangent, double C[3][3])
 	double kn = c->kn, ks = c->ks, kt = -1, t[3] = {0, 0, 0};
 
 	if (!tangent) {
-		if (c->type != C_BOND && !c->bonded && (c->fn0 <= 0 || broken_open(c)))
+		if (c->knear)
 			kn *= NEAR_K, ks *= NEAR_K;
 		if (c->type == C_BOND && !c->bonded)
 			kn = ks = 1e-9 * c->kn;
@@ -417,7 +433,7 @@ static int add_rolling_K(struct tw_trip *tr, const struct cont *c, int tangent)
 	int rc = 0, di = 6 * c->i + 3, dj = 6 * c->j + 3;
 
 	if (!tangent) {
-		if (!c->bonded && (c->fn0 <= 0 || broken_open(c)))
+		if (c->knear)
 			kr *= NEAR_K;
 	} else if (!c->bonded && c->open) {
 		kr = 0;
@@ -481,6 +497,8 @@ static int assemble(struct tw_demc *d, int tangent)
 		int dof[18], m;
 		double B[3][18], C[3][3], CB[3][18];
 
+		if (!tangent)
+			c->knear = (unsigned char)near_in_K(d, c);
 		contact_C(c, tangent, C);
 		c->kst = state_code(c);
 		m = contact_B(d, c, dof, B);
@@ -536,6 +554,23 @@ static int assemble(struct tw_demc *d, int tangent)
 	if (rc == -ENOMEM)
 		return tc_err(rc, "twin: out of memory for the DEM composite's system");
 	return rc;
+}
+
+/* The matrix at rest, as a run starts: the contacts that carry no force at rest at NEAR_K
+ * (a run after a reset repeats the last bit for bit). */
+static int assemble_rest(struct tw_demc *d)
+{
+	int rc;
+
+	d->k_rest_mode = 1;
+	rc = assemble(d, 0);
+	d->k_rest_mode = 0;
+	if (rc < 0)
+		return rc;
+	d->tangent = 0;
+	d->k_is_rest = 1;
+	d->want_rest = 0;
+	return 0;
 }
 
 static double residual(struct tw_demc *d, const double *u, double *R);
@@ -886,7 +921,7 @@ static int create_on(struct tw_demc **out, struct tw_specimen *sp, struct tw_pac
 		tc_info("twin: DEM composite: %d particles, %d contacts, %d bonds to the beam, "
 			"%d bonded pairs in the crust, %d gravel contact bonds, %d unknowns",
 			d->np, d->nc, d->nb, d->npb, d->ncb, d->ndof);
-	rc = assemble(d, 0);
+	rc = assemble_rest(d);
 	if (rc < 0) {
 		tw_demc_destroy(d);
 		return rc;
@@ -926,6 +961,9 @@ void tw_demc_reset(struct tw_demc *d)
 			c->smax = 0;
 		}
 	}
+	d->want_rest = !d->k_is_rest; /* the fixed point starts again on the matrix at rest */
+	if (d->want_rest)
+		d->tangent = 1;
 	d->broken = 0;
 	d->cb_broken = 0;
 	d->max_bond_stress = 0;
@@ -935,10 +973,7 @@ void tw_demc_reset(struct tw_demc *d)
 	d->run_steps = d->run_unconverged = d->run_iterations = 0;
 	d->at_reset = 1;
 	d->stale = 1; /* a run repeats the last: its first update refactors as the last's did */
-	if (d->secant) {
-		d->tangent = 1; /* the bonds are whole again: the fixed point refactors at rest */
-		d->secant = 0;
-	}
+
 }
 
 /* The solve at rest again, if nothing it depends on has changed: 1 if restored. */
@@ -1364,7 +1399,27 @@ static void debug_iteration(const struct tw_demc *d, int it, double ratio, doubl
 		it, ratio, m, a, n[0], n[1], n[2], n[3], ch);
 }
 
-/* The fixed point u ← u + K⁻¹ R(u) on the matrix at rest, with Anderson mixing
+/* K again for the contacts' states of the last evaluation, if it is Newton's tangent or one
+ * of them has opened or closed since it was assembled. */
+static int refactor_for_states(struct tw_demc *d)
+{
+	int changed = d->tangent, rc;
+
+	for (int k = 0; k < d->nc && !changed; k++)
+		changed = d->c[k].knear != near_in_K(d, &d->c[k]);
+	if (!changed)
+		return 0;
+	rc = assemble(d, 0);
+	if (rc < 0)
+		return rc;
+	d->tangent = 0;
+	d->k_is_rest = 0;
+	d->refactors++;
+	return 0;
+}
+
+
+/* The fixed point u ← u + K⁻¹ R(u) on the contacts' last states, with Anderson mixing
  * (dem_tangent = 0). Returns the updates; *ratio: the ratio u ends with. */
 static int solve_fixed_point(struct tw_demc *d, double *ratio)
 {
@@ -1372,14 +1427,26 @@ static int solve_fixed_point(struct tw_demc *d, double *ratio)
 	int it, hist = 0, rc;
 
 	if (d->tangent) {
-		rc = assemble(d, 0);
+		if (d->want_rest) {
+			rc = assemble_rest(d);
+			d->refactors++;
+		} else {
+			rc = refactor_for_states(d);
+		}
 		if (rc < 0)
 			return rc;
-		d->tangent = 0;
-		d->refactors++;
 	}
 	for (it = 0;; it++) {
 		*ratio = residual(d, d->u, d->R);
+		if (it == REFACTOR_AFTER && *ratio >= cf->dem_tol && !d->at_reset) {
+			/* slow: K again for the states the step has reached, the history dropped
+			 * (not at rest: the state at rest is restored by later resets, and the
+			 * matrix it was solved on with it) */
+			rc = refactor_for_states(d);
+			if (rc < 0)
+				return rc;
+			hist = 0;
+		}
 		if (*ratio < cf->dem_tol && it > 0) {
 			rc = break_bonds(d);
 			if (rc == 0)
@@ -1389,11 +1456,9 @@ static int solve_fixed_point(struct tw_demc *d, double *ratio)
 			 * K where the contact now carries none stalls the iteration on that mode) */
 			hist = 0;
 			*ratio = residual(d, d->u, d->R);
-			rc = assemble(d, 0);
+			rc = refactor_for_states(d);
 			if (rc < 0)
 				return rc;
-			d->secant = 1;
-			d->refactors++;
 		}
 		if (it >= cf->dem_max_iter)
 			break;

@@ -767,18 +767,19 @@ class DemSolveConvergence(TempDirTest):
 
     def test_on_the_held_mould_the_steps_in_which_bonds_break_converge(self):
         # to -20 °C the curling beam breaks contact bonds under its ends (13 of 868 on
-        # this coarse packing); each break restarts the step's iteration on the matrix at
-        # rest refactored without it, and with updates enough every step meets 10⁻⁵
+        # this coarse packing); each break restarts the step's iteration on a matrix made
+        # again for the contacts' states, and with updates enough every step meets 10⁻⁵
         self.edit("twin.conf", 'dem_walls = "friction";', 'dem_walls = "held";')
         args = ["twin", "--rig", self.rig, "--cache", self.cache, "--gravel", "dem",
                 "--size-cut", "13.2", "--final", "-20", "--json"]
+        self.edit("twin.conf", "dem_max_iterations = 40;", "dem_max_iterations = 20;")
         short = json.loads(run(args).stdout)
-        self.edit("twin.conf", "dem_max_iterations = 40;", "dem_max_iterations = 200;")
+        self.edit("twin.conf", "dem_max_iterations = 20;", "dem_max_iterations = 200;")
         full = json.loads(run(args).stdout)
         self.assertGreater(full["gravel_bonds"]["broken"], 5, full)
         self.assertEqual(full["solve"]["unconverged"], 0, full)
         self.assertLess(full["solve"]["worst_ratio"], 1e-5, full)
-        # at the shipped 40 a step of breaks runs out of updates (14 of 37 here)
+        # 20 updates are too few for a step of breaks (12 of 36 above the tolerance here)
         self.assertGreater(short["solve"]["unconverged"], 3, short)
         self.assertGreater(full["R"], 0.01, full)
 
