@@ -60,6 +60,8 @@
 #ifndef REFACTOR_AFTER
 #define REFACTOR_AFTER 10
 #endif
+/* and the slow steps that do without after one it did not bring to the tolerance */
+#define STALL_SKIP 4
 /* the Newton tangent: an open contact, and a sliding one along its sliding direction, at
  * this share of its stiffness (at none, a particle whose contacts have all opened, or one
  * sliding, would be held by the regularisation alone and the update sends it far: measured
@@ -142,6 +144,8 @@ struct tw_demc {
 	int k_is_rest;	 /* K is the fixed point's matrix at rest */
 	int k_rest_mode; /* assemble: hold the contacts as at rest */
 	int want_rest;	 /* since the reset: the fixed point's next K is the matrix at rest */
+	int stall_tried; /* this step made K again for being slow */
+	int stall_skip;	 /* steps left that do not, one having not converged for it */
 	int debug_it;	/* TCRIG_TWIN_DEBUG=2: each update to stderr */
 	double last_ratio, worst_ratio;
 	/* the solve's convergence since the last reset (the state at rest is step 0) */
@@ -962,6 +966,7 @@ void tw_demc_reset(struct tw_demc *d)
 		}
 	}
 	d->want_rest = !d->k_is_rest; /* the fixed point starts again on the matrix at rest */
+	d->stall_skip = 0;
 	if (d->want_rest)
 		d->tangent = 1;
 	d->broken = 0;
@@ -1441,11 +1446,18 @@ static int solve_fixed_point(struct tw_demc *d, double *ratio)
 		if (it == REFACTOR_AFTER && *ratio >= cf->dem_tol && !d->at_reset) {
 			/* slow: K again for the states the step has reached, the history dropped
 			 * (not at rest: the state at rest is restored by later resets, and the
-			 * matrix it was solved on with it) */
-			rc = refactor_for_states(d);
-			if (rc < 0)
-				return rc;
-			hist = 0;
+			 * matrix it was solved on with it). Where that did not bring a step to
+			 * the tolerance (a mechanism: the frictional mould), the next few steps
+			 * do without, a refactorisation costing some twenty updates. */
+			if (d->stall_skip > 0) {
+				d->stall_skip--;
+			} else {
+				rc = refactor_for_states(d);
+				if (rc < 0)
+					return rc;
+				hist = 0;
+				d->stall_tried = 1;
+			}
 		}
 		if (*ratio < cf->dem_tol && it > 0) {
 			rc = break_bonds(d);
@@ -1467,6 +1479,9 @@ static int solve_fixed_point(struct tw_demc *d, double *ratio)
 			return rc;
 		anderson_update(d, hist++);
 	}
+	if (d->stall_tried && !(*ratio < cf->dem_tol))
+		d->stall_skip = STALL_SKIP;
+	d->stall_tried = 0;
 	return it;
 }
 
