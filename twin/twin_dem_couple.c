@@ -36,9 +36,10 @@
  *    exact (opening, sliding, rolling at the cap, bond breakage). dem_tangent = 0: the fixed
  *    point u ← u + K⁻¹ R(u) with Anderson mixing, K (CHOLMOD) the stiffness at rest as a run
  *    starts, made again for the contacts' states (open ones at NEAR_K) when a step has not
- *    converged after REFACTOR_AFTER updates or bonds have broken. dem_tangent = 1: semismooth Newton, K the tangent of the contacts' current
- *    states, refactored (numerically) when a state changes, the update scaled by a line
- *    search on the energy with the friction and rolling limits held. Either stops at an
+ *    converged after REFACTOR_AFTER updates or bonds have broken. dem_tangent = 1:
+ *    semismooth Newton, K the tangent of the contacts' current states, refactored
+ *    (numerically) when a state changes, the update scaled by a line search on the energy
+ *    with the friction and rolling limits held. Either stops at an
  *    unbalanced-force ratio (mean unbalanced force over mean contact force, PFC's `ratio`,
  *    docs/twin-dem.md) below dem_tolerance with no bond beyond its strength (those that are
  *    break, and the iteration goes on), or at dem_max_iterations; such a step is counted and
@@ -146,6 +147,7 @@ struct tw_demc {
 	int want_rest;	 /* since the reset: the fixed point's next K is the matrix at rest */
 	int stall_tried; /* this step made K again for being slow */
 	int stall_skip;	 /* steps left that do not, one having not converged for it */
+	int k_stiffer;	 /* a contact's stiffness has fallen since K was made (a crust bond) */
 	int debug_it;	/* TCRIG_TWIN_DEBUG=2: each update to stderr */
 	double last_ratio, worst_ratio;
 	/* the solve's convergence since the last reset (the state at rest is step 0) */
@@ -398,10 +400,11 @@ static int near_in_K(const struct tw_demc *d, const struct cont *c)
 }
 
 /* The contact's 3 × 3 stiffness on δ. tangent 0: the fixed point's matrix (the contacts open
- * when it was assembled at NEAR_K of their stiffness, a broken bond to the beam at none). tangent 1: the tangent of the contact's
- * last state (semismooth Newton): an open contact none; a sliding one kn normally and, across
- * its sliding direction t, ks μ fn / |ft*| (the radial return's tangent, symmetric: the
- * dependence of the limit on fn left out), none along t. */
+ * when it was assembled at NEAR_K of their stiffness, a broken bond to the beam at none).
+ * tangent 1: the tangent of the contact's last state (semismooth Newton): an open contact
+ * none; a sliding one kn normally and, across its sliding direction t, ks μ fn / |ft*| (the
+ * radial return's tangent, symmetric: the dependence of the limit on fn left out), none
+ * along t. */
 static void contact_C(const struct cont *c, int tangent, double C[3][3])
 {
 	double kn = c->kn, ks = c->ks, kt = -1, t[3] = {0, 0, 0};
@@ -573,6 +576,7 @@ static int assemble_rest(struct tw_demc *d)
 		return rc;
 	d->tangent = 0;
 	d->k_is_rest = 1;
+	d->k_stiffer = 0;
 	d->want_rest = 0;
 	return 0;
 }
@@ -978,7 +982,6 @@ void tw_demc_reset(struct tw_demc *d)
 	d->run_steps = d->run_unconverged = d->run_iterations = 0;
 	d->at_reset = 1;
 	d->stale = 1; /* a run repeats the last: its first update refactors as the last's did */
-
 }
 
 /* The solve at rest again, if nothing it depends on has changed: 1 if restored. */
@@ -1316,6 +1319,7 @@ static int break_bonds(struct tw_demc *d)
 				c->pbi = 0;
 				c->kn -= c->kbn;
 				c->ks -= c->kbs;
+				d->k_stiffer = 1;
 				d->broken++, nb++;
 			}
 		}
@@ -1404,11 +1408,12 @@ static void debug_iteration(const struct tw_demc *d, int it, double ratio, doubl
 		it, ratio, m, a, n[0], n[1], n[2], n[3], ch);
 }
 
-/* K again for the contacts' states of the last evaluation, if it is Newton's tangent or one
- * of them has opened or closed since it was assembled. */
-static int refactor_for_states(struct tw_demc *d)
+/* K again for the contacts' states of the last evaluation, if forced, if it is Newton's
+ * tangent, if a crust bond has broken (its stiffness is in K), or if a contact has opened or
+ * closed since it was assembled (a gravel contact bond broken open among them). */
+static int refactor_for_states(struct tw_demc *d, int force)
 {
-	int changed = d->tangent, rc;
+	int changed = force || d->tangent || d->k_stiffer, rc;
 
 	for (int k = 0; k < d->nc && !changed; k++)
 		changed = d->c[k].knear != near_in_K(d, &d->c[k]);
@@ -1419,10 +1424,10 @@ static int refactor_for_states(struct tw_demc *d)
 		return rc;
 	d->tangent = 0;
 	d->k_is_rest = 0;
+	d->k_stiffer = 0;
 	d->refactors++;
 	return 0;
 }
-
 
 /* The fixed point u ← u + K⁻¹ R(u) on the contacts' last states, with Anderson mixing
  * (dem_tangent = 0). Returns the updates; *ratio: the ratio u ends with. */
@@ -1436,7 +1441,7 @@ static int solve_fixed_point(struct tw_demc *d, double *ratio)
 			rc = assemble_rest(d);
 			d->refactors++;
 		} else {
-			rc = refactor_for_states(d);
+			rc = refactor_for_states(d, 0);
 		}
 		if (rc < 0)
 			return rc;
@@ -1452,7 +1457,7 @@ static int solve_fixed_point(struct tw_demc *d, double *ratio)
 			if (d->stall_skip > 0) {
 				d->stall_skip--;
 			} else {
-				rc = refactor_for_states(d);
+				rc = refactor_for_states(d, 0);
 				if (rc < 0)
 					return rc;
 				hist = 0;
@@ -1463,12 +1468,12 @@ static int solve_fixed_point(struct tw_demc *d, double *ratio)
 			rc = break_bonds(d);
 			if (rc == 0)
 				break;
-			/* a new problem: the history is another's, and the matrix at rest holds the
-			 * broken pairs that opened as it holds near pairs (a bond's stiffness left in
-			 * K where the contact now carries none stalls the iteration on that mode) */
+			/* a new problem: the history is another's, and K is made again with the
+			 * broken pairs as they stand (a bond's stiffness left in K where the
+			 * contact now carries none stalls the iteration on that mode) */
 			hist = 0;
 			*ratio = residual(d, d->u, d->R);
-			rc = refactor_for_states(d);
+			rc = refactor_for_states(d, 0);
 			if (rc < 0)
 				return rc;
 		}

@@ -1,9 +1,10 @@
 /*
  * test_effects.c - every effect of twin/effects/ against what its physics says in closed form,
  * through the registry as the twin calls it: the standard linear solid's relaxation under a held
- * strain and its spectrum against the continuous box spectrum's, the bilinear softening of the bond, the ice's expansion and latent heat, the gravel's
- * contraction, a gauge's thermal output and drift, a sensor's first-order lag, the film's
- * coefficient; and the registry's own promises (names, bounds around the defaults, hooks set).
+ * strain and its spectrum against the continuous box spectrum's, the bilinear softening of the
+ * bond, the ice's expansion and latent heat, the gravel's contraction, a gauge's thermal output
+ * and drift, a sensor's first-order lag, the film's coefficient; and the registry's own
+ * promises (names, bounds around the defaults, hooks set).
  */
 #include <setjmp.h>
 #include <stdarg.h>
@@ -176,14 +177,15 @@ static void relaxation_spectrum_is_the_box_in_closed_form(void **state)
 			double got = held_stress_ratio(o, p, tref, t, 1);
 
 			if (fabs(got - box) > 0.01 * g)
-				fail_msg("decades %.1f, t 10^%.2f s: %.4f against the box's %.4f", w,
+				fail_msg("decades %.1f, t 10^%.2f s: %.4f, the box %.4f", w,
 					 lt, got, box);
 		}
 	}
 	/* colder by 10 °C: the same curve at t / a_T (log10 a_T = Ea/(2.303 R)(1/T - 1/Tref)) */
 	{
 		double Ea = p[param_index(o, "Ea_kJ_mol")], Rg = 8.314462618e-3;
-		double la = Ea / (log(10.0) * Rg) * (1 / (tref - 10 + 273.15) - 1 / (tref + 273.15));
+		double inv = 1 / (tref - 10 + 273.15) - 1 / (tref + 273.15);
+		double la = Ea / (log(10.0) * Rg) * inv;
 		double t = 1e4;
 
 		p[param_index(o, "decades")] = 4.0;

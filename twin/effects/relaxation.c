@@ -104,11 +104,12 @@ static void relaxation_update(const double *p, struct tc_zone_ctx *z, double dep
 
 const struct tc_effect_ops tc_effect_relaxation = {
 	.name = "relaxation",
-	.summary = "viscoelastic stress relaxation (Maxwell arms in a box spectrum, Arrhenius shift)",
+	.summary = "viscoelastic stress relaxation (Maxwell arms, a box spectrum, Arrhenius shift)",
 	.nparam = (int)TC_ARRAY_SIZE(params),
 	.param = params,
 	.hooks = TC_HOOK_STRESS_UPDATE,
 	.nstate = 6 * MAX_ARMS,
-	.nfit = 2, /* g and τ; E_a, T_ref and the spectrum's width are the binder's, not the session's */
+	/* g and τ; E_a, T_ref and the spectrum's width are the binder's, not the session's */
+	.nfit = 2,
 	.stress_update = relaxation_update,
 };
