@@ -73,6 +73,12 @@ for g in linear mc dem; do
 	o=$(./build/tcrig twin --gravel "$g" --json 2>/dev/null)
 	echo "twin: 9-hour -20 °C program, gravel $g: $(echo "$o" | /usr/bin/python3 -c 'import json,sys; o=json.load(sys.stdin); print("%.2f s wall, R %.3f, %d particles" % (o["wall_s"], o["R"], o["particles"]))')"
 done
+# the DEM on the held mould with 200 updates a step, which meet 1e-5 at every step
+# (docs/twin-dem.md, the coupled solve and its convergence); the shipped cap is 40
+sed -e 's/dem_walls = "friction";/dem_walls = "held";/' \
+	-e 's/dem_max_iterations = 40;/dem_max_iterations = 200;/' config/twin.conf >"$tmp/held.conf"
+o=$(./build/tcrig twin -c "$tmp/held.conf" --rig config/rig.conf --gravel dem --json 2>/dev/null)
+echo "twin: 9-hour -20 °C program, gravel dem on the held mould, 200 updates a step: $(echo "$o" | /usr/bin/python3 -c 'import json,sys; o=json.load(sys.stdin); s=o["solve"]; print("%.2f s wall, R %.3f, %d of %d steps above %g, %.1f updates a step" % (o["wall_s"], o["R"], s["unconverged"], s["steps"], s["tolerance"], s["mean_iterations"]))')"
 w=$(best_of 1 quiet ./build/tcrig run --sim --speed max --final -20 --quiet -o "$tmp/t.h5" -c config/rig.conf)
 echo "run: 9-hour -20 °C simulated test, the shipped default (make run): the gauges sample the twin and the twin alongside is the twin (DEM gravel): $w s"
 # the triaxial check of the DEM gravel (docs/twin-triaxial.md): three tests on the shipped packing
