@@ -453,6 +453,28 @@ static json_t *signatures_json(const struct tc_diagnosis *d)
 	return o;
 }
 
+/* A candidate's plausibility checks (diagnose.h, step 5): each rule, the cell it looked at,
+ * the change the candidate makes and the residual there (noise σ, RMS), what it takes of it. */
+static json_t *checks_json(const struct tc_diag_candidate *c)
+{
+	json_t *a = json_array();
+
+	for (int k = 0; k < c->nchecks; k++) {
+		const struct tc_diag_check *ck = &c->check[k];
+		json_t *o = json_object();
+
+		json_object_set_new(o, "rule", json_string(ck->rule));
+		json_object_set_new(o, "where", json_string(ck->where));
+		json_object_set_new(o, "predicted_sigma", num(ck->predicted));
+		json_object_set_new(o, "residual_sigma", num(ck->residual));
+		json_object_set_new(o, "explained", num(ck->explained));
+		json_object_set_new(o, "aligned", num(ck->aligned));
+		json_object_set_new(o, "passed", json_boolean(ck->passed));
+		json_array_append_new(a, o);
+	}
+	return a;
+}
+
 static json_t *candidates_json(const struct tc_diagnosis *d)
 {
 	json_t *a = json_array();
@@ -471,6 +493,8 @@ static json_t *candidates_json(const struct tc_diagnosis *d)
 		json_object_set_new(o, "at_bound", json_boolean(c->at_bound));
 		json_object_set_new(o, "missing", json_boolean(c->accepted));
 		json_object_set_new(o, "rmse_ue", num(c->rmse_ue));
+		json_object_set_new(o, "plausible", json_boolean(c->plausible));
+		json_object_set_new(o, "checks", checks_json(c));
 		json_array_append_new(a, o);
 	}
 	return a;
@@ -619,6 +643,28 @@ static int history_write(const char *path, const char *session, json_t *runs)
 
 /* ---- text ------------------------------------------------------------------------------------ */
 
+
+/* Under a candidate that fails a plausibility check: where, and what the data show there. */
+static void print_failed_checks(FILE *out, const struct tc_diag_candidate *c)
+{
+	for (int k = 0; k < c->nchecks; k++) {
+		const struct tc_diag_check *ck = &c->check[k];
+
+		if (ck->passed)
+			continue;
+		if (strcmp(ck->rule, "not_composite_only") == 0)
+			fprintf(out, "         not plausible: the residual is the composite's alone, after "
+				     "the cooling starts (%.1f σ there, at the noise elsewhere): "
+				     "interface, base or restraint physics, not an instrument\n",
+				ck->residual);
+		else
+			fprintf(out, "         not plausible: in %s it changes the readings by %.1f σ "
+				     "where the residual is %.1f σ and does not go its way (cosine "
+				     "%.2f)\n",
+				ck->where, ck->predicted, ck->residual, ck->aligned);
+	}
+}
+
 static void print_text(FILE *out, const struct diag_view *v, const char *twin_flag)
 {
 	const struct tc_diagnosis *d = v->d;
@@ -689,6 +735,7 @@ static void print_text(FILE *out, const struct diag_view *v, const char *twin_fl
 		if (c->confounded_with[0])
 			fprintf(out, " (confounded with %s)", c->confounded_with);
 		fputc('\n', out);
+		print_failed_checks(out, c);
 	}
 	if (d->nmissing) {
 		fprintf(out, "\nmissing:");
@@ -925,10 +972,13 @@ static int sec_candidates(struct tc_report *rep, FILE *out, void *ctx)
 			fprintf(out, ", ΔBIC %.0f", c->delta_bic);
 		if (c->confounded_with[0])
 			fprintf(out, " (≈ %s)", c->confounded_with);
+		if (!c->plausible)
+			fputs(" (not plausible)", out);
 		fputs("</text></g>\n", out);
 	}
 	fputs("</svg>\n<p>Red: concluded missing; orange: refitted fully; grey: screened only "
-	      "(finite-difference sensitivities, one linearised step).</p>\n",
+	      "(finite-difference sensitivities, one linearised step). Not plausible: its fitted "
+	      "change acts where the data show nothing (the text and JSON say where).</p>\n",
 	      out);
 	return 0;
 }

@@ -56,6 +56,7 @@ struct ctx {
 	/* those temperatures (nch x n) of the last run, the baseline's and tw_s's baseline's:
 	 * what the measured-value effects act with */
 	double *T_last, *T_base, *T_base_s;
+	const int *phase; /* of each sampled time: 0 initial hold, 1 ramp, 2 final hold, 3 done */
 	double rho;
 	int runs, runs_s;
 	/* calibration */
@@ -391,6 +392,168 @@ static double ssq(const double *r, size_t m)
 
 static int set_trial(struct ctx *x, const struct trial *tr, int enable);
 static int run_twin(struct ctx *x, double *pred);
+
+/* ---- plausibility (diagnose.h, step 5) ----------------------------------------------------- */
+
+enum { G_FREE, G_COMPOSITE, G_REFERENCE, G_TEMPERATURE, G_N };
+
+static const char *const group_name[G_N] = {"free", "composite", "reference", "temperature"};
+static const char *const phase_name[TC_DIAG_N_PHASES] = {"initial_hold", "ramp", "final_hold"};
+
+static int group_of(const struct ctx *x, int c)
+{
+	const struct tc_channel_cfg *cc = &x->cfg.ch[c];
+
+	if (cc->kind != TC_CH_STRAIN)
+		return G_TEMPERATURE;
+	if (strcmp(cc->specimen, "composite") == 0)
+		return G_COMPOSITE;
+	if (strcmp(cc->specimen, "reference") == 0)
+		return G_REFERENCE;
+	return G_FREE;
+}
+
+/* Sums of squares per cell (phase × specimen) of the weighted residual before a candidate (r0),
+ * after it (r1) and of its change (r0 − r1), with the samples counted. */
+struct cells {
+	double before[TC_DIAG_N_PHASES][G_N], after[TC_DIAG_N_PHASES][G_N];
+	double change[TC_DIAG_N_PHASES][G_N];
+	double dot[TC_DIAG_N_PHASES][G_N]; /* residual before · change */
+	size_t n[TC_DIAG_N_PHASES][G_N];
+};
+
+static void cell_sums(const struct ctx *x, const double *r0, const double *r1, struct cells *s)
+{
+	size_t k = 0;
+
+	memset(s, 0, sizeof(*s));
+	for (int c = 0; c < x->nch; c++) {
+		if (!x->use[c])
+			continue;
+		int g = group_of(x, c);
+		for (size_t i = 0; i < x->n; i++, k++) {
+			int ph = x->phase[i];
+			double a = r0[k], b = r1[k];
+
+			if (ph < 0 || ph >= TC_DIAG_N_PHASES)
+				continue;
+			s->before[ph][g] += a * a;
+			s->after[ph][g] += b * b;
+			s->change[ph][g] += (a - b) * (a - b);
+			s->dot[ph][g] += a * (a - b);
+			s->n[ph][g]++;
+		}
+	}
+}
+
+static double cell_rms(const double v[TC_DIAG_N_PHASES][G_N], const size_t n[TC_DIAG_N_PHASES][G_N],
+		       int ph, int g)
+{
+	return n[ph][g] ? sqrt(v[ph][g] / (double)n[ph][g]) : 0;
+}
+
+static struct tc_diag_check *add_check(struct tc_diag_candidate *cd, const char *rule,
+				       const char *where)
+{
+	struct tc_diag_check *ck;
+
+	if (cd->nchecks >= TC_DIAG_MAX_CHECKS)
+		return NULL;
+	ck = &cd->check[cd->nchecks++];
+	memset(ck, 0, sizeof(*ck));
+	tc_strlcpy(ck->rule, rule, sizeof(ck->rule));
+	tc_strlcpy(ck->where, where, sizeof(ck->where));
+	return ck;
+}
+
+/* Rule 1, shows_where_it_acts: in every cell where the candidate changes the channels by at
+ * least TC_DIAG_CHECK_SIGMA σ (RMS), the residual there goes its way: the cosine between its
+ * change and the residual is at least TC_DIAG_CHECK_ALIGNED (scaled at its best in that cell,
+ * the change would take at least a quarter of the residual's sum of squares there). Where the
+ * data show only noise the cosine is near 0 and the check fails; where the candidate is right
+ * in shape but not in size (another form of the same physics) it passes. */
+static void check_cells(const struct cells *s, struct tc_diag_candidate *cd)
+{
+	for (int ph = 0; ph < TC_DIAG_N_PHASES; ph++)
+		for (int g = 0; g < G_N; g++) {
+			double pred = cell_rms(s->change, s->n, ph, g);
+			char where[40];
+			struct tc_diag_check *ck;
+
+			if (!s->n[ph][g] || pred < TC_DIAG_CHECK_SIGMA)
+				continue;
+			snprintf(where, sizeof(where), "%s/%s", phase_name[ph], group_name[g]);
+			if (!(ck = add_check(cd, "shows_where_it_acts", where)))
+				return;
+			ck->predicted = pred;
+			ck->residual = cell_rms(s->before, s->n, ph, g);
+			ck->explained = s->before[ph][g] > 0 ? 1 - s->after[ph][g] / s->before[ph][g]
+							     : -INFINITY;
+			ck->aligned = s->before[ph][g] > 0 && s->change[ph][g] > 0
+					      ? s->dot[ph][g] / sqrt(s->before[ph][g] * s->change[ph][g])
+					      : 0;
+			ck->passed = ck->aligned >= TC_DIAG_CHECK_ALIGNED;
+		}
+}
+
+/* Rule 2, not_composite_only: an instrument effect on the strain gauges (it changes only what
+ * they report) is not named for a strain residual confined to the composite after the cooling
+ * starts: at the noise on the free and reference beams in every phase and on the composite
+ * before the cooling, above it on the composite afterwards. That is interface, base or
+ * restraint physics: a gauge's fault shows wherever the gauge is, from the start. */
+#define QUIET_SIGMA 1.5
+#define LOUD_SIGMA 3.0
+
+static void check_composite_only(const struct tc_effect_ops *o, const struct cells *s,
+				 struct tc_diag_candidate *cd)
+{
+	double strain_change = 0, later_ss = 0, quiet = 0;
+	size_t n_strain = 0, later_n = 0;
+	struct tc_diag_check *ck;
+
+	if (!measured_only(o))
+		return;
+	for (int ph = 0; ph < TC_DIAG_N_PHASES; ph++)
+		for (int g = 0; g < G_TEMPERATURE; g++) {
+			strain_change += s->change[ph][g];
+			n_strain += s->n[ph][g];
+		}
+	if (!n_strain || sqrt(strain_change / (double)n_strain) < 0.5)
+		return; /* it does not act on the strains */
+	for (int ph = 0; ph < TC_DIAG_N_PHASES; ph++) {
+		quiet = fmax(quiet, cell_rms(s->before, s->n, ph, G_FREE));
+		quiet = fmax(quiet, cell_rms(s->before, s->n, ph, G_REFERENCE));
+		if (ph > 0) {
+			later_ss += s->before[ph][G_COMPOSITE];
+			later_n += s->n[ph][G_COMPOSITE];
+		}
+	}
+	quiet = fmax(quiet, cell_rms(s->before, s->n, 0, G_COMPOSITE));
+	if (!(ck = add_check(cd, "not_composite_only", "strain")))
+		return;
+	ck->predicted = sqrt(strain_change / (double)n_strain);
+	ck->residual = later_n ? sqrt(later_ss / (double)later_n) : 0;
+	ck->explained = NAN;
+	ck->aligned = NAN;
+	ck->passed = !(quiet < QUIET_SIGMA && ck->residual > LOUD_SIGMA);
+}
+
+/* The candidate's checks from the weighted residual before it (r0) and with it (r1). */
+static void plausibility(const struct ctx *x, const struct tc_effect_ops *o, const double *r0,
+			 const double *r1, struct tc_diag_candidate *cd)
+{
+	struct cells s;
+
+	cd->nchecks = 0;
+	cell_sums(x, r0, r1, &s);
+	check_cells(&s, cd);
+	check_composite_only(o, &s, cd);
+	cd->plausible = 1;
+	for (int k = 0; k < cd->nchecks; k++)
+		if (!cd->check[k].passed)
+			cd->plausible = 0;
+}
+
 
 /*
  * Finite-difference columns d(prediction)/dp of the parameters (eff_of[j], par_of[j]) of trial
@@ -740,6 +903,7 @@ static int phases(struct ctx *x, struct tc_diagnosis *d)
 	for (size_t i = 0; i < x->n; i++)
 		ph[i] = x->t[i] < t_ramp ? 0 : x->t[i] < t_final ? 1 : x->t[i] < t_done ? 2 : 3;
 	d->prob.phase = ph;
+	x->phase = ph;
 	d->prob.t_cool = t_ramp;
 	return 0;
 }
@@ -869,11 +1033,12 @@ static int screen(struct ctx *x, const struct trial *base, struct tc_diag_candid
 	int me = tr.n++;
 	double *pred = malloc((size_t)x->nch * x->n * sizeof(double));
 	double *rd = malloc(m * sizeof(double)), *J = NULL, *y = malloc(m * sizeof(double));
+	double *y_best = malloc(m * sizeof(double));
 	double beta[TC_DIAG_MAX_Q], ssr0 = ssq(r0, m), ssr1, ssr_def, ssr_lin;
 	int q, pidx[TC_DIAG_MAX_Q], rc = 0, kept = 0;
 
 	tr.ops[me] = o;
-	if (!pred || !rd || !y) {
+	if (!pred || !rd || !y || !y_best) {
 		rc = -ENOMEM;
 		goto out;
 	}
@@ -884,6 +1049,7 @@ static int screen(struct ctx *x, const struct trial *base, struct tc_diag_candid
 		goto out;
 	residual(x, pred, rd);
 	ssr_def = ssq(rd, m);
+	memcpy(y_best, rd, m * sizeof(double));
 	for (size_t i = 0; i < m; i++)
 		shape[i] = r0[i] - rd[i]; /* what the effect at its defaults takes off the residual */
 	q = fit_params(o, pidx);
@@ -942,6 +1108,7 @@ static int screen(struct ctx *x, const struct trial *base, struct tc_diag_candid
 			if (ssr_est < best) {
 				best = ssr_est;
 				memcpy(p_best, tr.p[me], sizeof(double) * (size_t)o->nparam);
+				memcpy(y_best, y, m * sizeof(double));
 			}
 			if (ssr_def - ssr_est >= 0.25 * promised)
 				break; /* enough of what was promised */
@@ -952,13 +1119,17 @@ static int screen(struct ctx *x, const struct trial *base, struct tc_diag_candid
 		ssr1 = ssr_def;
 	}
 	/* and the effect off is always possible */
-	if (ssr1 > ssr0)
+	if (ssr1 > ssr0) {
 		ssr1 = ssr0;
+		memcpy(y_best, r0, m * sizeof(double));
+	}
 	cd->explained = ssr0 > 0 ? 1 - ssr1 / ssr0 : 0;
+	plausibility(x, o, r0, y_best, cd);
 out:
 	free(pred);
 	free(rd);
 	free(y);
+	free(y_best);
 	free(J);
 	return rc;
 }
@@ -968,6 +1139,14 @@ static int cmp_candidate(const void *a, const void *b)
 	const struct tc_diag_candidate *x = a, *y = b;
 	double kx = x->refitted ? x->delta_bic : 1e300, ky = y->refitted ? y->delta_bic : 1e300;
 
+	/* the plausible first; of those refitted, the ones inside their bounds (a fit at a bound
+	 * is a form that does not reach the data), then by evidence */
+	if (x->plausible != y->plausible)
+		return x->plausible ? -1 : 1;
+	if (x->refitted != y->refitted)
+		return x->refitted ? -1 : 1;
+	if (x->refitted && x->at_bound != y->at_bound)
+		return x->at_bound ? 1 : -1;
 	if (x->refitted != y->refitted)
 		return x->refitted ? -1 : 1;
 	if (x->refitted)
@@ -1003,7 +1182,7 @@ static double refit(struct ctx *x, struct tc_diag_candidate *const *cs, int nc, 
  * fit leaves (white noise if the trial explains the misfit: n_eff ≈ n; a smooth leftover: few
  * independent samples, weak evidence). Also the strain RMSE with the trial. */
 static double evidence(struct ctx *x, const struct trial *tr, double ssr0, double ssr1, int q,
-		       double *rmse_ue, double *n_eff)
+		       double *rmse_ue, double *n_eff, double *r_fit)
 {
 	size_t m = nres(x);
 	double *pred = malloc((size_t)x->nch * x->n * sizeof(double)), *r = malloc(m * sizeof(double));
@@ -1014,6 +1193,8 @@ static double evidence(struct ctx *x, const struct trial *tr, double ssr0, doubl
 		*n_eff = tc_diag_n_eff(m, pooled_ar1(x, r));
 		dbic = tc_diag_delta_bic(ssr0, ssr1, q, *n_eff);
 		rmse_of(x, pred, rmse_ue, &dummy);
+		if (r_fit)
+			memcpy(r_fit, r, m * sizeof(double));
 	}
 	free(pred);
 	free(r);
@@ -1036,12 +1217,16 @@ static int at_bound(const struct tc_diag_candidate *c)
 static int candidates(struct ctx *x, struct tc_diagnosis *d)
 {
 	size_t m = nres(x);
-	double *r0 = malloc(m * sizeof(double)), ssr0;
+	double *r0 = malloc(m * sizeof(double)), ssr0, *r_fit = malloc(m * sizeof(double));
 	double **shape = calloc(TC_DIAG_MAX_CAND, sizeof(double *));
 	int rc = 0, n = 0;
 
-	if (!r0 || !shape)
+	if (!r0 || !shape || !r_fit) {
+		free(r0);
+		free(r_fit);
+		free(shape);
 		return -ENOMEM;
+	}
 	residual(x, x->base, r0);
 	ssr0 = ssq(r0, m);
 	for (int i = 0; i < tc_effect_count() && n < TC_DIAG_MAX_CAND; i++) {
@@ -1093,13 +1278,17 @@ static int candidates(struct ctx *x, struct tc_diagnosis *d)
 					order[i] = order[j];
 					order[j] = t;
 				}
+		/* the best few by what they explain of those plausible at the screen's step (one
+		 * that fails a check there is not named: its refit would be wasted); the checks are
+		 * made again at the fit, and they decide */
 		int nref = x->o->refit > 0 ? x->o->refit : 3;
-		for (int k = 0; k < n && k < nref; k++) {
+		for (int k = 0, done = 0; k < n && done < nref; k++) {
 			struct tc_diag_candidate *cd = &d->cand[order[k]];
 			double ssr1, neff = NAN;
 
-			if (cd->explained < REFIT_MIN || cd->q == 0)
+			if (cd->explained < REFIT_MIN || cd->q == 0 || !cd->plausible)
 				continue;
+			done++;
 			ssr1 = refit(x, &cd, 1, 10);
 			if (isfinite(ssr1)) {
 				struct trial tr = {.n = 1, .ops = {tc_effect_find(cd->effect)}};
@@ -1109,9 +1298,13 @@ static int candidates(struct ctx *x, struct tc_diagnosis *d)
 				cd->explained = ssr0 > 0 ? 1 - ssr1 / ssr0 : 0;
 				cd->at_bound = at_bound(cd);
 				memcpy(tr.p[0], cd->p, sizeof(tr.p[0]));
-				cd->delta_bic = evidence(x, &tr, ssr0, ssr1, cd->q, &cd->rmse_ue, &neff);
-				logf_(x, "refitted %-20s explains %5.1f %%, ΔBIC %.1f (n_eff %.0f)",
-				      cd->effect, 100 * cd->explained, cd->delta_bic, neff);
+				cd->delta_bic = evidence(x, &tr, ssr0, ssr1, cd->q, &cd->rmse_ue, &neff,
+							 r_fit);
+				if (isfinite(cd->delta_bic))
+					plausibility(x, tr.ops[0], r0, r_fit, cd);
+				logf_(x, "refitted %-20s explains %5.1f %%, ΔBIC %.1f (n_eff %.0f)%s",
+				      cd->effect, 100 * cd->explained, cd->delta_bic, neff,
+				      cd->plausible ? "" : ", fails a plausibility check");
 			}
 		}
 	}
@@ -1119,6 +1312,7 @@ static int candidates(struct ctx *x, struct tc_diagnosis *d)
 		free(shape[i]);
 	free(shape);
 	free(r0);
+	free(r_fit);
 	if (rc >= 0)
 		qsort(d->cand, (size_t)n, sizeof(d->cand[0]), cmp_candidate);
 	return rc;
@@ -1126,8 +1320,8 @@ static int candidates(struct ctx *x, struct tc_diagnosis *d)
 
 static int acceptable(const struct tc_diag_candidate *c)
 {
-	return c->refitted && c->delta_bic < ACCEPT_BIC && c->explained >= ACCEPT_EXPLAINED &&
-	       !c->at_bound;
+	return c->refitted && c->plausible && c->delta_bic < ACCEPT_BIC &&
+	       c->explained >= ACCEPT_EXPLAINED && !c->at_bound;
 }
 
 /* The columns d(prediction)/dp of the accepted effects' fitted parameters at their fit (m × k
@@ -1261,36 +1455,108 @@ static void accepted_trial(const struct tc_diagnosis *d, struct trial *tr)
  * against the accepted set's fit, a real part of what remains, inside its bounds); until one
  * does not pay or three are found.
  */
+/* One candidate screened on top of the accepted: what it takes of what they leave. */
+struct on_top {
+	struct tc_diag_candidate c;
+	struct trial acc; /* the accepted effects' parameters moved with it */
+	int i;		  /* its index in d->cand */
+};
+
+static int cmp_on_top(const void *a, const void *b)
+{
+	const struct on_top *x = a, *y = b;
+
+	return x->c.explained < y->c.explained ? 1 : x->c.explained > y->c.explained ? -1 : 0;
+}
+
+#define ON_TOP_TRIES 2 /* the best few on top are refitted jointly in turn, until one is named */
+
+/* The joint refit of the accepted and candidate t on top of them; 1 (and d updated) where t
+ * pays for itself, inside its bounds, and passes the plausibility checks on what it adds. */
+static int try_on_top(struct ctx *x, struct tc_diagnosis *d, struct on_top *t, double ssr_cur,
+		      double *r_before, double *r_after, double *pred)
+{
+	struct tc_diag_candidate joint[TC_DIAG_MAX_MISSING], *jp[TC_DIAG_MAX_MISSING];
+	struct tc_diag_candidate *cd = &d->cand[t->i];
+	int nj = d->nmissing, rc;
+	double ssr2, dbic, rm, neff, expl;
+	struct trial tr = {0}, without;
+
+	for (int k = 0; k < nj; k++) {
+		joint[k] = d->cand[d->missing[k]];
+		memcpy(joint[k].p, t->acc.p[k], sizeof(joint[k].p));
+		jp[k] = &joint[k];
+	}
+	joint[nj] = t->c;
+	jp[nj] = &joint[nj];
+	ssr2 = refit(x, jp, nj + 1, 8);
+	if (!isfinite(ssr2))
+		return 0;
+	for (int k = 0; k <= nj; k++) {
+		tr.ops[k] = tc_effect_find(joint[k].effect);
+		memcpy(tr.p[k], joint[k].p, sizeof(tr.p[k]));
+		tr.n++;
+	}
+	expl = ssr_cur > 0 ? 1 - ssr2 / ssr_cur : 0;
+	dbic = evidence(x, &tr, ssr_cur, ssr2, t->c.q, &rm, &neff, r_after);
+	/* what it adds: the joint fit against the same fit without it */
+	without = tr;
+	without.n--;
+	if ((rc = predict_trial(x, &without, pred)) < 0)
+		return rc;
+	residual(x, pred, r_before);
+	plausibility(x, tr.ops[nj], r_before, r_after, cd);
+	logf_(x, "with %s added: explains %.1f %% of what remained, ΔBIC %.1f%s", t->c.effect,
+	      100 * expl, dbic, cd->plausible ? "" : ", fails a plausibility check");
+	if (!(dbic < ACCEPT_BIC) || expl < ACCEPT_EXPLAINED || at_bound(&joint[nj]) ||
+	    !cd->plausible)
+		return 0;
+	for (int k = 0; k < nj; k++)
+		memcpy(d->cand[d->missing[k]].p, joint[k].p, sizeof(joint[k].p));
+	memcpy(cd->p, joint[nj].p, sizeof(joint[nj].p));
+	cd->accepted = 1;
+	d->missing[d->nmissing++] = t->i;
+	return 1;
+}
+
+/*
+ * The missing effects, by forward selection: the best acceptable candidate (plausible, paying
+ * for itself); then every other candidate is screened again on top of those accepted (what it
+ * explains of what they leave), and the best few of them are refitted jointly with them in
+ * turn, the first that is accepted on the same terms (ΔBIC against the accepted set's fit, a real
+ * part of what remains, inside its bounds, plausible in what it adds) joining them; until none
+ * does or three are found.
+ */
 static int choose_missing(struct ctx *x, struct tc_diagnosis *d)
 {
 	size_t m = nres(x);
-	double *r = malloc(m * sizeof(double)), *shape = malloc(m * sizeof(double));
+	double *r = malloc(m * sizeof(double)), *r2 = malloc(m * sizeof(double));
 	double *pred = malloc((size_t)x->nch * x->n * sizeof(double)), ssr_cur, dummy;
 	double *Ja = malloc(m * TC_DIAG_MAX_Q * sizeof(double));
+	struct on_top *ot = malloc(TC_DIAG_MAX_CAND * sizeof(*ot));
 	struct trial cur;
-	int rc = 0;
+	int rc = 0, first = -1;
 
 	d->nmissing = 0;
 	d->rmse_ue_missing = d->rmse_ue;
-	if (!r || !shape || !pred || !Ja) {
+	if (!r || !r2 || !pred || !Ja || !ot) {
 		rc = -ENOMEM;
 		goto out;
 	}
-	if (d->ncand == 0 || !acceptable(&d->cand[0]))
+	for (int i = 0; i < d->ncand && first < 0; i++)
+		if (acceptable(&d->cand[i]))
+			first = i;
+	if (first < 0)
 		goto out;
-	d->missing[d->nmissing++] = 0;
-	d->cand[0].accepted = 1;
+	d->missing[d->nmissing++] = first;
+	d->cand[first].accepted = 1;
 	accepted_trial(d, &cur);
 	if ((rc = predict_trial(x, &cur, pred)) < 0)
 		goto out;
 	residual(x, pred, r);
 	ssr_cur = ssq(r, m);
 	while (d->nmissing < TC_DIAG_MAX_MISSING) {
-		struct tc_diag_candidate best = {0}, joint[TC_DIAG_MAX_MISSING];
-		struct tc_diag_candidate *jp[TC_DIAG_MAX_MISSING];
-		int bi = -1, nj = d->nmissing, ka, eff_of[TC_DIAG_MAX_Q], par_of[TC_DIAG_MAX_Q];
-		double ssr2, dbic, rm, neff, expl;
-		struct trial tr, best_acc = cur;
+		int not = 0, ka, eff_of[TC_DIAG_MAX_Q], par_of[TC_DIAG_MAX_Q], named = 0;
 
 		ka = accepted_columns(x, d, &cur, Ja, eff_of, par_of);
 		if (ka < 0) {
@@ -1298,53 +1564,34 @@ static int choose_missing(struct ctx *x, struct tc_diagnosis *d)
 			goto out;
 		}
 		for (int i = 0; i < d->ncand; i++) {
-			struct tc_diag_candidate t = {0};
-			struct trial acc;
+			struct on_top *t = &ot[not];
 			const struct tc_effect_ops *o = tc_effect_find(d->cand[i].effect);
 
 			if (d->cand[i].accepted || d->cand[i].explained < REFIT_MIN || !o)
 				continue;
-			tc_strlcpy(t.effect, o->name, sizeof(t.effect));
-			rc = screen_on_top(x, &cur, Ja, ka, eff_of, par_of, r, &t, o, &acc);
+			memset(t, 0, sizeof(*t));
+			t->i = i;
+			tc_strlcpy(t->c.effect, o->name, sizeof(t->c.effect));
+			rc = screen_on_top(x, &cur, Ja, ka, eff_of, par_of, r, &t->c, o, &t->acc);
 			if (rc < 0)
 				goto out;
 			logf_(x, "on top of the accepted, %-20s explains %5.1f %% of what remains",
-			      o->name, 100 * t.explained);
-			if (t.q > 0 && (bi < 0 || t.explained > best.explained)) {
-				best = t;
-				best_acc = acc;
-				bi = i;
+			      o->name, 100 * t->c.explained);
+			if (t->c.q > 0)
+				not++;
+		}
+		qsort(ot, (size_t)not, sizeof(ot[0]), cmp_on_top);
+		for (int k = 0; k < not && k < ON_TOP_TRIES && !named; k++) {
+			if (ot[k].c.explained < ACCEPT_EXPLAINED)
+				break;
+			named = try_on_top(x, d, &ot[k], ssr_cur, r2, r, pred);
+			if (named < 0) {
+				rc = named;
+				goto out;
 			}
 		}
-		if (bi < 0 || best.explained < ACCEPT_EXPLAINED)
+		if (!named)
 			break;
-		for (int k = 0; k < nj; k++) {
-			joint[k] = d->cand[d->missing[k]];
-			memcpy(joint[k].p, best_acc.p[k], sizeof(joint[k].p));
-			jp[k] = &joint[k];
-		}
-		joint[nj] = best;
-		jp[nj] = &joint[nj];
-		ssr2 = refit(x, jp, nj + 1, 8);
-		if (!isfinite(ssr2))
-			break;
-		memset(&tr, 0, sizeof(tr));
-		for (int k = 0; k <= nj; k++) {
-			tr.ops[k] = tc_effect_find(joint[k].effect);
-			memcpy(tr.p[k], joint[k].p, sizeof(tr.p[k]));
-			tr.n++;
-		}
-		expl = ssr_cur > 0 ? 1 - ssr2 / ssr_cur : 0;
-		dbic = evidence(x, &tr, ssr_cur, ssr2, best.q, &rm, &neff);
-		logf_(x, "with %s added: explains %.1f %% of what remained, ΔBIC %.1f", best.effect,
-		      100 * expl, dbic);
-		if (!(dbic < ACCEPT_BIC) || expl < ACCEPT_EXPLAINED || at_bound(&joint[nj]))
-			break;
-		for (int k = 0; k < nj; k++)
-			memcpy(d->cand[d->missing[k]].p, joint[k].p, sizeof(joint[k].p));
-		memcpy(d->cand[bi].p, joint[nj].p, sizeof(joint[nj].p));
-		d->cand[bi].accepted = 1;
-		d->missing[d->nmissing++] = bi;
 		accepted_trial(d, &cur);
 		if ((rc = predict_trial(x, &cur, pred)) < 0)
 			goto out;
@@ -1356,9 +1603,10 @@ static int choose_missing(struct ctx *x, struct tc_diagnosis *d)
 		rmse_of(x, pred, &d->rmse_ue_missing, &dummy);
 out:
 	free(r);
-	free(shape);
+	free(r2);
 	free(pred);
 	free(Ja);
+	free(ot);
 	return rc;
 }
 

@@ -26,6 +26,15 @@
  *     parameters free to move with them) and the best refitted jointly, up to three.
  *  4. Confounding: candidates whose change of the channels at their defaults is nearly parallel
  *     (|cos| > 0.95) are reported as confounded with each other.
+ *  5. Plausibility before naming (docs/diagnose.md, "Plausibility"): a candidate's fitted change
+ *     is split into cells, phase (initial hold, ramp, final hold) by specimen (free, composite,
+ *     reference, the temperature sensors). Wherever it predicts a change of at least
+ *     TC_DIAG_CHECK_SIGMA noise σ (RMS), the residual there must go its way (cosine at least
+ *     TC_DIAG_CHECK_ALIGNED): an effect whose physics acts in a cell where the data show nothing
+ *     (a drift before the cooling, a gauge's thermal output on the free beams) is not what
+ *     happened. An instrument effect on the strain gauges is not named for a residual
+ *     confined to the composite after the cooling starts (interface, base or restraint physics).
+ *     Candidates that fail a check are ranked after those that pass, not refitted, not named.
  */
 #ifndef TC_TWIN_DIAGNOSE_H
 #define TC_TWIN_DIAGNOSE_H
@@ -51,6 +60,21 @@ struct tc_diag_opts {
 	FILE *log;		 /* progress, or NULL */
 };
 
+#define TC_DIAG_MAX_CHECKS 16
+#define TC_DIAG_CHECK_SIGMA 2.0	     /* a cell is checked where the change is this many σ (RMS) */
+#define TC_DIAG_CHECK_ALIGNED 0.5    /* and the residual there must go its way (cosine) */
+
+/* One plausibility check of a candidate (diagnose.h, step 5). */
+struct tc_diag_check {
+	char rule[32];	  /* "shows_where_it_acts", "not_composite_only" */
+	char where[40];	  /* "initial_hold/composite", or "strain" */
+	double predicted; /* RMS of the candidate's change there, in noise σ */
+	double residual;  /* RMS of the residual there before it, in noise σ */
+	double explained; /* fraction of the residual's sum of squares there it takes */
+	double aligned;	  /* cosine between its change and the residual there */
+	int passed;
+};
+
 struct tc_diag_candidate {
 	char effect[32];
 	int q;				/* parameters fitted */
@@ -61,6 +85,9 @@ struct tc_diag_candidate {
 	double rmse_ue;			/* strain RMSE with it enabled at p (NaN if not refitted) */
 	int refitted, at_bound, accepted;
 	char confounded_with[160];	/* "alpha_T, gauge_drift" */
+	int plausible;			/* every check passed */
+	int nchecks;
+	struct tc_diag_check check[TC_DIAG_MAX_CHECKS];
 };
 
 struct tc_diag_history_row {
