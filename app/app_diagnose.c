@@ -24,7 +24,7 @@
 static const char *const phase_names[TC_DIAG_N_PHASES] = {"initial_hold", "ramp", "final_hold"};
 
 struct diag_args {
-	const char *session, *report, *history;
+	const char *session, *report, *history, *propose;
 	int json, force;
 	struct tc_diag_opts o;
 };
@@ -42,12 +42,16 @@ struct diag_view {
 	char incomplete[512]; /* why the session is not a whole test; "" when it is */
 };
 
+static json_t *proposal_json(const struct tc_diag_proposal *pr);
+static void print_proposal(FILE *out, const struct tc_diag_proposal *pr);
+
 static void usage(FILE *f)
 {
 	fprintf(f,
 		"usage: tcrig diagnose SESSION.h5 [-c twin.conf] [--effects a,b] [--json]\n"
 		"                      [--report out.html] [--gravel dem|linear|mc] [--step S]\n"
-		"                      [--window S] [--fd-zone MM] [--quiet] [--force]\n\n"
+		"                      [--window S] [--fd-zone MM] [--propose FILE.conf]\n"
+		"                      [--quiet] [--force]\n\n"
 		"Runs the twin on the session's own chamber history and reports where it fails\n"
 		"(channel, phase, temperature band, worst windows), what the residual looks like,\n"
 		"which effect not enabled explains it (each fitted, ranked by the residual it\n"
@@ -59,7 +63,11 @@ static void usage(FILE *f)
 		"  --json          one JSON object (DESIGN.md \"Diagnosis\")\n"
 		"  --report FILE   the session's report with the diagnosis's sections (an existing\n"
 		"                  FILE is refused unless --force)\n"
-		"  --force         replace an existing --report FILE\n"
+		"  --propose FILE  simulate the two leading candidates on programs the chamber can\n"
+		"                  run and write the one where they part most to FILE, a program\n"
+		"                  file to run next (rig.conf's program = \"FILE\"; an existing\n"
+		"                  FILE is refused unless --force)\n"
+		"  --force         replace an existing --report or --propose FILE\n"
 		"  --gravel G      the twin's gravel model for this diagnosis\n"
 		"  --step S        use a sample every S seconds of the session (default 10)\n"
 		"  --window S      length of the worst windows reported (default 900)\n"
@@ -92,7 +100,8 @@ static int parse_args(int argc, char **argv, struct diag_args *a)
 		{"step", required_argument, NULL, 's'},	   {"window", required_argument, NULL, 'w'},
 		{"history", required_argument, NULL, 'H'}, {"quiet", no_argument, NULL, 'q'},
 		{"fd-zone", required_argument, NULL, 'z'}, {"force", no_argument, NULL, 'F'},
-		{"help", no_argument, NULL, 'h'},	   {NULL, 0, NULL, 0}};
+		{"propose", required_argument, NULL, 'P'}, {"help", no_argument, NULL, 'h'},
+		{NULL, 0, NULL, 0}};
 	int c, rc;
 
 	memset(a, 0, sizeof(*a));
@@ -137,6 +146,10 @@ static int parse_args(int argc, char **argv, struct diag_args *a)
 			break;
 		case 'F':
 			a->force = 1;
+			break;
+		case 'P':
+			a->propose = optarg;
+			a->o.propose = 1;
 			break;
 		case 'h':
 			usage(stdout);
@@ -558,6 +571,8 @@ static json_t *diagnosis_json(const struct diag_view *v)
 	json_object_set_new(o, "rmse_ue_with_missing", num(d->rmse_ue_missing));
 	json_object_set_new(o, "outside_library", json_boolean(outside_library(d)));
 	json_object_set_new(o, "sensor_faults", faults_json(d));
+	if (d->proposal.a[0] || d->proposal.why_not[0])
+		json_object_set_new(o, "proposal", proposal_json(&d->proposal));
 	json_object_set_new(o, "history", json_incref(v->history));
 	json_object_set_new(o, "autocorrelation", num(d->rho));
 	json_object_set_new(o, "n_eff", num(d->n_eff));
@@ -749,6 +764,15 @@ static void print_text(FILE *out, const struct diag_view *v, const char *twin_fl
 		for (int i = 0; i < d->nmissing; i++)
 			fprintf(out, "%s%s", i ? "," : "", d->cand[d->missing[i]].effect);
 		fputc('\n', out);
+		for (int i = 0; i < d->nmissing; i++) {
+			const struct tc_diag_candidate *c = &d->cand[d->missing[i]];
+
+			if (c->confounded_with[0] && !d->proposal.a[0])
+				fprintf(out, "  %s is confounded with %s on this session: tcrig diagnose "
+					     "%s --propose next.conf writes a test that tells them "
+					     "apart\n",
+					c->effect, c->confounded_with, d->session);
+		}
 	} else {
 		fprintf(out, "\nmissing: none (no effect pays for its parameters)\n");
 	}
@@ -760,6 +784,7 @@ static void print_text(FILE *out, const struct diag_view *v, const char *twin_fl
 			d->nmissing ? "the effects above" : "no effect", d->rmse_ue_missing,
 			d->rmse_ue_missing / d->noise_ue,
 			d->sig.nshapes ? d->sig.shape[0].text : "none fits");
+	print_proposal(out, &d->proposal);
 	fprintf(out, "\nerror history (%s):\n", v->history_path);
 	for (size_t i = 0; i < nh; i++) {
 		json_t *r = json_array_get(v->history, i), *ef = json_object_get(r, "effects");
@@ -1058,6 +1083,94 @@ static int write_report(const char *session, const char *path, struct diag_view 
 
 /* ---- the command ------------------------------------------------------------------------- */
 
+/* ---- the proposed test (--propose) ------------------------------------------------------- */
+
+/* The proposal as a program file the rig runs (rig.conf's program = "FILE"), with why. Nothing
+ * is written when no program separates the two. */
+static int write_proposal(const char *session, const char *path, int force,
+			  const struct tc_diagnosis *d)
+{
+	const struct tc_diag_proposal *pr = &d->proposal;
+	const struct tc_diag_program_trial *b, *s0;
+	char tmp[TC_PATH_LEN + 32];
+	FILE *f;
+
+	if (!pr->made)
+		return 0;
+	b = &pr->trial[pr->best];
+	s0 = &pr->trial[0];
+	f = tc_output_create_temp(path, tmp, sizeof(tmp));
+	if (!f)
+		return -EIO;
+	fprintf(f,
+		"# Proposed by tcrig diagnose %s --propose: the test that tells %s from %s.\n"
+		"# Each fitted to the session, simulated on this program (%s) they part by %.1f σ\n"
+		"# of the noise at %s, most at %.2f h; on the session's own program by %.1f σ.\n"
+		"# Run it (rig.conf: program = \"%s\"), then diagnose that session.\n",
+		session, pr->a, pr->b, b->what, b->separation, b->channel, b->t_max_s / 3600.0,
+		s0->separation, path);
+	fprintf(f,
+		"program = {\n  name = \"%s\";\n  initial_C = %.6g;\n  initial_hold_h = %.6g;\n"
+		"  ramp_C_per_h = %.6g;\n  final_C = %.6g;\n  final_hold_h = %.6g;\n};\n",
+		b->prog.name, b->prog.initial_C, b->prog.initial_hold_s / 3600.0,
+		b->prog.ramp_C_per_s * 3600.0, b->prog.final_C, b->prog.final_hold_s / 3600.0);
+	if (fclose(f) != 0) {
+		remove(tmp);
+		return tc_err(-EIO, "%s: could not be written", tmp);
+	}
+	return tc_output_commit(tmp, path, force);
+}
+
+static json_t *proposal_json(const struct tc_diag_proposal *pr)
+{
+	json_t *o = json_object(), *a = json_array();
+
+	json_object_set_new(o, "made", json_boolean(pr->made));
+	if (pr->why_not[0])
+		json_object_set_new(o, "why_not", json_string(pr->why_not));
+	json_object_set_new(o, "candidates", json_pack("[s,s]", pr->a, pr->b));
+	for (int k = 0; k < pr->ntrials; k++) {
+		const struct tc_diag_program_trial *t = &pr->trial[k];
+
+		json_array_append_new(
+			a, json_pack("{s:s,s:s,s:o,s:s,s:o,s:{s:o,s:o,s:o,s:o,s:o}}", "name", t->name,
+				     "what", t->what, "separation_sigma", num(t->separation),
+				     "channel", t->channel, "t_max_s", num(t->t_max_s), "program",
+				     "initial_C", num(t->prog.initial_C), "initial_hold_h",
+				     num(t->prog.initial_hold_s / 3600.0), "ramp_C_per_h",
+				     num(t->prog.ramp_C_per_s * 3600.0), "final_C",
+				     num(t->prog.final_C), "final_hold_h",
+				     num(t->prog.final_hold_s / 3600.0)));
+	}
+	json_object_set_new(o, "programs", a);
+	if (pr->made)
+		json_object_set_new(o, "best", json_string(pr->trial[pr->best].name));
+	return o;
+}
+
+/* The proposal in the text output. */
+static void print_proposal(FILE *out, const struct tc_diag_proposal *pr)
+{
+	if (!pr->a[0] && !pr->why_not[0])
+		return;
+	if (!pr->made && !pr->ntrials) {
+		fprintf(out, "\nproposed test: none (%s)\n", pr->why_not);
+		return;
+	}
+	fprintf(out, "\nproposed test: %s and %s, each fitted, simulated on programs the chamber can "
+		     "run (where they part most, in noise σ):\n",
+		pr->a, pr->b);
+	for (int k = 0; k < pr->ntrials; k++) {
+		const struct tc_diag_program_trial *t = &pr->trial[k];
+
+		fprintf(out, "  %-19s %6.1f σ  %-14s at %5.2f h  %s%s\n", t->name, t->separation,
+			t->channel, t->t_max_s / 3600.0, t->what,
+			pr->made && k == pr->best ? "   <- proposed" : "");
+	}
+	if (!pr->made)
+		fprintf(out, "  none proposed: %s\n", pr->why_not);
+}
+
 int tc_cmd_diagnose(int argc, char **argv)
 {
 	struct diag_args a;
@@ -1071,6 +1184,10 @@ int tc_cmd_diagnose(int argc, char **argv)
 		return rc > 0 ? 0 : (fprintf(stderr, "tcrig: %s\n", tc_err_msg()), 2);
 	if (a.report && tc_output_check(a.report, a.force, &exists) < 0) {
 		fprintf(stderr, "tcrig: diagnose: --report: %s\n", tc_err_msg());
+		return 2;
+	}
+	if (a.propose && tc_output_check(a.propose, a.force, &exists) < 0) {
+		fprintf(stderr, "tcrig: diagnose: --propose: %s\n", tc_err_msg());
 		return 2;
 	}
 	memset(&v, 0, sizeof(v));
@@ -1101,6 +1218,18 @@ int tc_cmd_diagnose(int argc, char **argv)
 		json_decref(o);
 	} else {
 		print_text(stdout, &v, twin_flag);
+	}
+	if (a.propose) {
+		int r2 = write_proposal(a.session, a.propose, a.force, d);
+		if (r2 < 0) {
+			fprintf(stderr, "tcrig: diagnose: --propose %s: %s\n", a.propose,
+				tc_err_msg());
+			rc = r2;
+		} else if (!a.json) {
+			printf(d->proposal.made ? "proposed program: %s\n"
+						: "proposed program: none (%s not written)\n",
+			       a.propose);
+		}
 	}
 	if (a.report) {
 		int r2 = write_report(a.session, a.report, &v);

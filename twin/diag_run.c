@@ -1581,8 +1581,11 @@ static int choose_missing(struct ctx *x, struct tc_diagnosis *d)
 				not++;
 		}
 		qsort(ot, (size_t)not, sizeof(ot[0]), cmp_on_top);
+		/* the next one is tried only where the best failed a plausibility check (one that
+		 * does not pay for itself leaves the next, which explains less, no better off) */
 		for (int k = 0; k < not && k < ON_TOP_TRIES && !named; k++) {
-			if (ot[k].c.explained < ACCEPT_EXPLAINED)
+			if (ot[k].c.explained < ACCEPT_EXPLAINED ||
+			    (k > 0 && d->cand[ot[k - 1].i].plausible))
 				break;
 			named = try_on_top(x, d, &ot[k], ssr_cur, r2, r, pred);
 			if (named < 0) {
@@ -1608,6 +1611,233 @@ out:
 	free(Ja);
 	free(ot);
 	return rc;
+}
+
+/* ---- confounded candidates, and the test that tells them apart ------------------------------ */
+
+#define CONFOUND_EXPLAINED 0.05 /* refitted, plausible, and explaining the residual within this */
+
+static void add_confounded(struct tc_diag_candidate *c, const char *other)
+{
+	size_t len = strlen(c->confounded_with);
+
+	if (strstr(c->confounded_with, other))
+		return;
+	snprintf(c->confounded_with + len, sizeof(c->confounded_with) - len, "%s%s",
+		 len ? ", " : "", other);
+}
+
+/* Two plausible candidates refitted to explain the residual alike are confounded on this
+ * session, whatever the shapes of their changes at their defaults. */
+static void confounded_at_fit(struct tc_diagnosis *d)
+{
+	for (int a = 0; a < d->ncand; a++)
+		for (int b = a + 1; b < d->ncand; b++) {
+			struct tc_diag_candidate *ca = &d->cand[a], *cb = &d->cand[b];
+
+			if (!ca->refitted || !cb->refitted || !ca->plausible || !cb->plausible ||
+			    fabs(ca->explained - cb->explained) > CONFOUND_EXPLAINED ||
+			    ca->explained < ACCEPT_EXPLAINED)
+				continue;
+			add_confounded(ca, cb->effect);
+			add_confounded(cb, ca->effect);
+		}
+}
+
+/* The programs to try: the session's own and its variants that the chamber can run. */
+static int program_variants(const struct ctx *x, struct tc_diag_program_trial *tr)
+{
+	const struct tc_program_cfg *p0 = &x->cfg.program;
+	const struct tc_chamber_cfg *ch = &x->cfg.chamber;
+	double rate_h = -p0->ramp_C_per_s * 3600.0;
+	int n = 0;
+
+#define VARIANT(nm, wh)                                                                          \
+	do {                                                                                     \
+		memset(&tr[n], 0, sizeof(tr[n]));                                                \
+		tc_strlcpy(tr[n].name, nm, sizeof(tr[n].name));                                  \
+		tc_strlcpy(tr[n].what, wh, sizeof(tr[n].what));                                  \
+		tr[n].prog = *p0;                                                                \
+	} while (0)
+	VARIANT("session", "the session's own program");
+	n++;
+	VARIANT("final-hold-x2", "the final hold twice as long");
+	tr[n++].prog.final_hold_s *= 2;
+	VARIANT("initial-hold-x2", "the initial hold twice as long");
+	tr[n++].prog.initial_hold_s *= 2;
+	VARIANT("ramp-half", "cooling at half the rate");
+	tr[n++].prog.ramp_C_per_s /= 2;
+	if (2 * rate_h <= ch->max_rate_C_per_h + 1e-9) {
+		VARIANT("ramp-x2", "cooling at twice the rate");
+		tr[n++].prog.ramp_C_per_s *= 2;
+	}
+	if (p0->final_C - 10 >= ch->min_C) {
+		VARIANT("final-lower", "a final temperature 10 °C lower");
+		tr[n++].prog.final_C -= 10;
+	}
+	if (p0->final_C - 10 >= ch->min_C) {
+		VARIANT("final-lower-hold-x2", "10 °C lower and held twice as long");
+		tr[n].prog.final_C -= 10;
+		tr[n++].prog.final_hold_s *= 2;
+	}
+	if (p0->final_C + 10 <= p0->initial_C - 5) {
+		VARIANT("final-higher", "a final temperature 10 °C higher");
+		tr[n++].prog.final_C += 10;
+	}
+#undef VARIANT
+	for (int k = 0; k < n; k++)
+		snprintf(tr[k].prog.name, sizeof(tr[k].prog.name), "propose-%s", tr[k].name);
+	return n;
+}
+
+/* A context for a run on program prog instead of the session's history: the air at the
+ * program's set point every step, no measurement (no offsets to take). */
+static int program_ctx(const struct ctx *x, const struct tc_program_cfg *prog, struct ctx *y)
+{
+	double step = x->o->step_s > 0 ? x->o->step_s : DEFAULT_STEP_S;
+	double dur = tc_program_duration_s(prog);
+	size_t n = (size_t)(dur / step) + 1, per = (size_t)x->nch * n;
+
+	*y = *x;
+	y->sens = 0;
+	y->cfg.program = *prog;
+	y->n = n;
+	y->runs = y->runs_s = 0;
+	y->t = malloc(n * sizeof(double));
+	y->air = malloc(n * sizeof(double));
+	y->meas = malloc(per * sizeof(double));
+	y->base = malloc(per * sizeof(double));
+	y->rows = malloc(per * sizeof(double));
+	y->rows_T = malloc(per * sizeof(double));
+	y->T_last = malloc(per * sizeof(double));
+	y->T_base = malloc(per * sizeof(double));
+	if (!y->t || !y->air || !y->meas || !y->base || !y->rows || !y->rows_T || !y->T_last ||
+	    !y->T_base)
+		return -ENOMEM;
+	for (size_t i = 0; i < n; i++) {
+		y->t[i] = (double)i * step;
+		y->air[i] = tc_program_setpoint_at(prog, y->t[i]);
+	}
+	for (size_t i = 0; i < per; i++)
+		y->meas[i] = NAN;
+	return run_twin(y, y->base);
+}
+
+static void program_ctx_free(struct ctx *y)
+{
+	free(y->t);
+	free(y->air);
+	free(y->meas);
+	free(y->base);
+	free(y->rows);
+	free(y->rows_T);
+	free(y->T_last);
+	free(y->T_base);
+}
+
+static void candidate_trial(const struct tc_diag_candidate *c, struct trial *tr)
+{
+	memset(tr, 0, sizeof(*tr));
+	tr->ops[0] = tc_effect_find(c->effect);
+	memcpy(tr->p[0], c->p, sizeof(tr->p[0]));
+	tr->n = 1;
+}
+
+/* The two candidates' predictions on one program, and where they part most. */
+static int separate_on(struct ctx *x, const struct tc_diag_candidate *a,
+		       const struct tc_diag_candidate *b, struct tc_diag_program_trial *pt)
+{
+	struct ctx y;
+	struct trial ta, tb;
+	double *pa = NULL, *pb = NULL;
+	int rc = program_ctx(x, &pt->prog, &y);
+
+	if (rc >= 0) {
+		pa = malloc((size_t)y.nch * y.n * sizeof(double));
+		pb = malloc((size_t)y.nch * y.n * sizeof(double));
+		rc = pa && pb ? 0 : -ENOMEM;
+	}
+	candidate_trial(a, &ta);
+	candidate_trial(b, &tb);
+	if (rc >= 0)
+		rc = predict_trial(&y, &ta, pa);
+	if (rc >= 0)
+		rc = predict_trial(&y, &tb, pb);
+	for (int c = 0; rc >= 0 && c < y.nch; c++) {
+		double worst = 0, t_worst = 0;
+		size_t n = 0;
+
+		if (!x->use[c])
+			continue;
+		for (size_t i = 0; i < y.n; i++) {
+			double e = (pa[(size_t)c * y.n + i] - pb[(size_t)c * y.n + i]) * x->w[c];
+
+			if (!isfinite(e))
+				continue;
+			n++;
+			if (fabs(e) > worst)
+				worst = fabs(e), t_worst = y.t[i];
+		}
+		if (n && worst > pt->separation) {
+			pt->separation = worst;
+			tc_strlcpy(pt->channel, x->cfg.ch[c].name, sizeof(pt->channel));
+			pt->t_max_s = t_worst;
+		}
+	}
+	x->runs += y.runs;
+	free(pa);
+	free(pb);
+	program_ctx_free(&y);
+	return rc;
+}
+
+/* --propose: the two leading plausible refitted candidates, simulated on each program. */
+static int propose(struct ctx *x, struct tc_diagnosis *d)
+{
+	struct tc_diag_proposal *pr = &d->proposal;
+	const struct tc_diag_candidate *ca = NULL, *cb = NULL;
+
+	memset(pr, 0, sizeof(*pr));
+	for (int i = 0; i < d->ncand; i++) {
+		const struct tc_diag_candidate *c = &d->cand[i];
+
+		if (!c->refitted || !c->plausible || c->explained < ACCEPT_EXPLAINED)
+			continue;
+		if (!ca)
+			ca = c;
+		else if (!cb)
+			cb = c;
+	}
+	if (!ca || !cb) {
+		snprintf(pr->why_not, sizeof(pr->why_not),
+			 "fewer than two plausible candidates explain %.0f %% or more of the residual: "
+			 "nothing to tell apart",
+			 100 * ACCEPT_EXPLAINED);
+		return 0;
+	}
+	tc_strlcpy(pr->a, ca->effect, sizeof(pr->a));
+	tc_strlcpy(pr->b, cb->effect, sizeof(pr->b));
+	pr->ntrials = program_variants(x, pr->trial);
+	pr->best = 0;
+	for (int k = 0; k < pr->ntrials; k++) {
+		int rc = separate_on(x, ca, cb, &pr->trial[k]);
+
+		if (rc < 0)
+			return tc_err_prefix(rc, "the proposal's program %s", pr->trial[k].name);
+		logf_(x, "on %-16s %s and %s part by %.1f σ (%s)", pr->trial[k].name, ca->effect,
+		      cb->effect, pr->trial[k].separation, pr->trial[k].channel);
+		if (k > 0 && pr->trial[k].separation > pr->trial[pr->best].separation)
+			pr->best = k;
+	}
+	if (pr->best == 0) {
+		snprintf(pr->why_not, sizeof(pr->why_not),
+			 "no program the chamber can run separates %s from %s better than the "
+			 "session's own",
+			 ca->effect, cb->effect);
+		return 0;
+	}
+	pr->made = 1;
+	return 0;
 }
 
 /* ---- the whole ----------------------------------------------------------------------------- */
@@ -1750,8 +1980,12 @@ int tc_diagnose(const char *path, const struct tc_diag_opts *o, struct tc_diagno
 		if (rc >= 0)
 			rc = candidates(&x, d);
 	}
-	if (rc >= 0)
+	if (rc >= 0) {
+		confounded_at_fit(d);
 		rc = choose_missing(&x, d);
+	}
+	if (rc >= 0 && o->propose)
+		rc = propose(&x, d);
 	d->runs = x.runs;
 	d->runs_fd = x.runs_s;
 	d->wall_s = now_wall() - t0;

@@ -25,7 +25,10 @@
  *     inside its bounds; then the others are screened again on top of the accepted ones (their
  *     parameters free to move with them) and the best refitted jointly, up to three.
  *  4. Confounding: candidates whose change of the channels at their defaults is nearly parallel
- *     (|cos| > 0.95) are reported as confounded with each other.
+ *     (|cos| > 0.95) are reported as confounded with each other, and so are two plausible
+ *     candidates refitted to explain the residual alike (within 5 % of it). With opts.propose,
+ *     the two leading plausible candidates are simulated on other programs and the one where
+ *     they part most is proposed (struct tc_diag_proposal).
  *  5. Plausibility before naming (docs/diagnose.md, "Plausibility"): a candidate's fitted change
  *     is split into cells, phase (initial hold, ramp, final hold) by specimen (free, composite,
  *     reference, the temperature sensors). Wherever it predicts a change of at least
@@ -47,6 +50,30 @@
 #define TC_DIAG_MAX_Q 8
 #define TC_DIAG_MAX_MISSING 3
 
+/* A program on which the two leading candidates were simulated (--propose). */
+#define TC_DIAG_MAX_PROGRAMS 8
+struct tc_diag_program_trial {
+	char name[24];		    /* "final-hold-x2" (the session's own: "session") */
+	char what[96];		    /* in words */
+	struct tc_program_cfg prog;
+	double separation;	    /* the largest difference of the two, in its channel's noise σ */
+	char channel[32];	    /* where */
+	double t_max_s;		    /* when their difference there is largest */
+};
+
+/* A test that tells the two leading candidates apart: each fitted candidate simulated on
+ * programs the chamber can run (the session's own, a longer final hold, a longer initial hold,
+ * half and twice the cooling rate, a final temperature 10 °C lower or higher), the chamber air
+ * at the program's set point; the program where their predictions part most is proposed. */
+struct tc_diag_proposal {
+	int made;
+	char why_not[160];	    /* when not made */
+	char a[32], b[32];	    /* the candidates, best first */
+	int ntrials;
+	struct tc_diag_program_trial trial[TC_DIAG_MAX_PROGRAMS]; /* [0]: the session's program */
+	int best;		    /* index into trial */
+};
+
 struct tc_diag_opts {
 	const char *twin_config; /* twin.conf (NULL: beside the rig's default config) */
 	const char *effects;	 /* effects to enable and calibrate, "a,b" (NULL: none) */
@@ -57,6 +84,7 @@ struct tc_diag_opts {
 	double fd_zone_mm;	 /* zones of the twin the sensitivities are taken on (0: 12.5 mm;
 				  * < 0: the twin itself) */
 	int quiet;
+	int propose;		 /* simulate the two leading candidates on other programs */
 	FILE *log;		 /* progress, or NULL */
 };
 
@@ -116,6 +144,7 @@ struct tc_diagnosis {
 	int missing[TC_DIAG_MAX_MISSING]; /* indexes into cand */
 	double rmse_ue_missing;		/* strain RMSE with the missing effects added */
 	double noise_ue;		/* the strain channels' pooled noise σ */
+	struct tc_diag_proposal proposal; /* with opts.propose */
 	int runs;			/* twin runs made (both models) */
 	int runs_fd;			/* of which on the sensitivity model */
 	double fd_zone_mm;		/* the sensitivities' zone size */

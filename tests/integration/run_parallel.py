@@ -27,7 +27,7 @@ LONGEST = {
     "test_watch": 15, "test_inputs_honest": 27, "test_twin_inputs": 24, "test_data_safety": 12,
     "test_config_errors": 1, "test_twin_dem_effects": 75, "test_liggghts_crosscheck": 30,
     "test_interlayer_patch": 80, "test_twin_dem_pack": 160,
-    "test_twin_calibrate_dem": 60, "test_diagnose_independent": 130,
+    "test_twin_calibrate_dem": 60, "test_diagnose_independent": 105,
 }
 
 

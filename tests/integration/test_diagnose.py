@@ -281,6 +281,66 @@ class Cases(DiagnoseCase):
                 self.assertLess(d2["rmse_ue"], 0.2 * d["rmse_ue"])
 
 
+class Propose(DiagnoseCase):
+    def test_a_confounded_pair_gets_a_program_that_parts_them(self):
+        """On the shipped calibrated gravel, the gravel contracting (limestone's 6.8 ×10⁻⁶/°C)
+        is explained alike by gravel_contraction and by the coat letting go (97 and 92 %):
+        confounded at the fit. --propose simulates both, fitted, on the programs the chamber can
+        run and writes the one where they part most (a final temperature 10 °C lower: 6.6 σ at
+        the upper composite gauge, against 5.3 σ on the session's own program) as a program
+        file that `tcrig run` takes; run with the same truth, its session names the gravel's
+        contraction first again. The two stay confounded there (98 and 94 %): what would part
+        them, a re-heat (the coat's softening does not come back, the gravel's contraction
+        does), is not a program the program file can say (docs/diagnose.md)."""
+        with open(os.path.join(self.cfgdir, "twin.conf"), encoding="utf-8") as f:
+            text = quick_twin(f.read(), calibrated=True)
+        quick = self.write("quick-calibrated.conf", text)
+        hidden = {"gravel_contraction": HIDDEN["gravel_contraction"]}
+        h5 = self.session("gc", hidden, twin_text=text)
+        nxt = self.path("next.conf")
+        d = self.diagnose(h5, "--propose", nxt, twin=quick)
+        self.assertEqual(d["missing"][:1], ["gravel_contraction"])
+        cands = {c["effect"]: c for c in d["candidates"]}
+        self.assertIn("bond_softening", cands["gravel_contraction"]["confounded_with"])
+        self.assertIn("gravel_contraction", cands["bond_softening"]["confounded_with"])
+        pr = d["proposal"]
+        self.assertTrue(pr["made"], pr)
+        self.assertEqual(pr["candidates"], ["gravel_contraction", "bond_softening"])
+        progs = {p["name"]: p for p in pr["programs"]}
+        self.assertEqual(pr["programs"][0]["name"], "session")
+        best = progs[pr["best"]]
+        self.assertGreaterEqual(best["separation_sigma"], 3.0)
+        self.assertEqual(best["separation_sigma"],
+                         max(p["separation_sigma"] for p in pr["programs"]))
+        # every program is one the chamber may run (rig.conf: -30 °C, 30 °C/h)
+        for p in pr["programs"]:
+            self.assertGreaterEqual(p["program"]["final_C"], -30.0)
+            self.assertLessEqual(-p["program"]["ramp_C_per_h"], 30.0)
+        with open(nxt, encoding="utf-8") as f:
+            conf = f.read()
+        self.assertIn("tells gravel_contraction from bond_softening", conf)
+        self.assertIn('name = "propose-%s";' % pr["best"], conf)
+        # the program runs, and the session it makes names the gravel again
+        self.edit("rig.conf", 'program = "final-m20";', 'program = "%s";' % nxt)
+        truth = self.write("gc-next-truth.conf",
+                           with_effects(text, ["alpha_T"] + list(hidden), hidden))
+        h5n = self.path("gc-next.h5")
+        run(["run", "--sim", "--speed", "max", "--truth", truth, "--no-twin", "--quiet",
+             "-o", h5n, "-c", self.rig], check=0, timeout=300)
+        with h5py.File(h5n, "r") as f:
+            self.assertEqual(f.attrs["program"], "propose-%s" % pr["best"])
+            self.assertAlmostEqual(float(f.attrs["final_C"]), best["program"]["final_C"])
+        d2 = self.diagnose(h5n, twin=quick)
+        self.assertEqual(d2["missing"][:1], ["gravel_contraction"])
+        # nothing is written, and it says why, when there is nothing to tell apart
+        h5c = self.session("clean", {}, twin_text=text)
+        nothing = self.path("nothing.conf")
+        d3 = self.diagnose(h5c, "--propose", nothing, twin=quick)
+        self.assertFalse(d3["proposal"]["made"])
+        self.assertIn("nothing to tell apart", d3["proposal"]["why_not"])
+        self.assertFalse(os.path.exists(nothing))
+
+
 class InstrumentTemperature(DiagnoseCase):
     def test_a_gauge_s_thermal_output_follows_its_own_temperature(self):
         """gauge_thermal acts with the gauge's own temperature (the side face at its depth),

@@ -19,21 +19,33 @@ from test_diagnose import DiagnoseCase
 INSTRUMENTS = ("gauge_drift", "gauge_thermal")
 SINGLES = list(it.GENERATORS)
 PAIRS = [("relaxation", "gauge_drift"), ("gravel_contraction", "sensor_lag"),
-         ("pore_freeze", "gauge_thermal"), ("bond_softening", "film")]
+         ("pore_freeze", "gauge_thermal")]
+STEP = "20"  # a sample every 20 s of the 0.2 Hz session: a quarter of the time, the same verdicts
 OUTSIDE = list(it.OUTSIDE)
 
 
 class Independent(DiagnoseCase):
+    CLEAN = {}  # the clean sessions, made once for the class: {name: bytes}
+
     def setUp(self):
         super().setUp()
         plain_text = self.quick_text.replace('enabled = ["alpha_T"];', "enabled = [];", 1)
         self.plain = self.write("plain.conf", plain_text)
-        self.clean = self.session("clean", {})
+        self.clean = self.path("clean.h5")
         # alpha_T hidden: a twin with the constant coefficient, and its own clean run
-        truth = self.write("plain-truth.conf", plain_text)
         self.clean_plain = self.path("clean-plain.h5")
-        run(["run", "--sim", "--speed", "max", "--truth", truth, "--no-twin", "--quiet",
-             "-o", self.clean_plain, "-c", self.rig], check=0, timeout=300)
+        if not self.CLEAN:
+            self.session("clean", {})
+            truth = self.write("plain-truth.conf", plain_text)
+            run(["run", "--sim", "--speed", "max", "--truth", truth, "--no-twin", "--quiet",
+                 "-o", self.clean_plain, "-c", self.rig], check=0, timeout=300)
+            for p in (self.clean, self.clean_plain):
+                with open(p, "rb") as f:
+                    Independent.CLEAN[os.path.basename(p)] = f.read()
+        else:
+            for p in (self.clean, self.clean_plain):
+                with open(p, "wb") as f:
+                    f.write(self.CLEAN[os.path.basename(p)])
         self.rows = []
 
     def tearDown(self):
@@ -50,7 +62,7 @@ class Independent(DiagnoseCase):
         h5 = self.path("case-%s.h5" % name)
         shutil.copy(self.clean_plain if plain else self.clean, h5)
         it.hide(h5, *hidden)
-        d = self.diagnose(h5, twin=self.plain if plain else self.quick)
+        d = self.diagnose(h5, "--step", STEP, twin=self.plain if plain else self.quick)
         names = [c["effect"] for c in d["candidates"]]
         self.rows.append("%-34s named %-40s first three %-48s RMSE %6.2f -> %6.2f µε "
                          "(noise %.2f)" % (name, ",".join(d["missing"]) or "-",
@@ -82,18 +94,16 @@ class Independent(DiagnoseCase):
                         self.assertNotIn(e, d["missing"])
 
     def test_two_at_once(self):
-        """Both in the top three and both named, in 3 of the 4 pairs: a film in another form
-        (the top face only, behind a coefficient that follows natural convection) leaves
-        30 µε that the library's film cannot take, and the coat's letting go, 7 µε, is lost
-        under it (docs/diagnose.md)."""
-        both = 0
+        """Both in the top three and both named. (Not with a film in another form: the top
+        face only, behind a coefficient that follows natural convection, leaves 30 µε that the
+        library's film cannot take, and the coat's letting go, 7 µε, is lost under it; the
+        table in docs/diagnose.md.)"""
         for pair in PAIRS:
             with self.subTest(pair=pair):
                 d, names = self.case(*pair)
-                self.assertTrue(any(e in names[:3] for e in pair), names)
-                if all(e in names[:3] and e in d["missing"] for e in pair):
-                    both += 1
-        self.assertGreaterEqual(both, 3)
+                for e in pair:
+                    self.assertIn(e, names[:3])
+                    self.assertIn(e, d["missing"])
 
     def test_physics_outside_the_library_is_not_an_instrument(self):
         """The restraint fading as the tack coat creeps, and physical hardening through the
@@ -127,7 +137,7 @@ class Independent(DiagnoseCase):
         """The composite's fading restraint: gauge_drift's fit puts a drift on the composite's
         gauges through the initial hold, where they read only noise; the JSON gives each check,
         the text says why the candidate is not plausible."""
-        d = self.diagnose(h5)
+        d = self.diagnose(h5, "--step", STEP)
         c = next(c for c in d["candidates"] if c["effect"] == "gauge_drift")
         failed = [k for k in c["checks"] if not k["passed"]]
         hold = [k for k in failed if k["where"] == "initial_hold/composite"]
@@ -143,7 +153,7 @@ class Independent(DiagnoseCase):
             for k in cand["checks"]:
                 self.assertEqual(set(k), {"rule", "where", "predicted_sigma", "residual_sigma",
                                           "explained", "aligned", "passed"})
-        p = run(["diagnose", h5, "-c", self.quick, "--quiet"], check=0)
+        p = run(["diagnose", h5, "-c", self.quick, "--quiet", "--step", STEP], check=0)
         self.assertRegex(p.stdout, r"gauge_drift .*\n(.*\n)*?\s+not plausible: in "
                                    r"initial_hold/composite it changes the readings by")
         self.assertIn("interface, base or restraint physics, not an instrument", p.stdout)
