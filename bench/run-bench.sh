@@ -113,7 +113,8 @@ done
 sed -e 's/gravel_model = "dem";/gravel_model = "linear";/' config/twin.conf >"$tmp/lin.conf"
 sed -e 's/^  zone_mm = 5.0;/  zone_mm = 12.5;/' -e 's/thermal_dt_s = 30.0;/thermal_dt_s = 120.0;/' \
 	"$tmp/lin.conf" >"$tmp/quick.conf"
-for tw in quick lin; do
+cp config/twin.conf "$tmp/dem.conf"   # the shipped default: the DEM twin (issue 22: target 2 minutes)
+for tw in quick lin dem; do
 	sed 's/enabled = \["alpha_T"\];/enabled = ["alpha_T", "relaxation"]; relaxation = { g = 0.4; log10_tau_s = 3.3; };/' \
 		"$tmp/$tw.conf" >"$tmp/$tw-hidden.conf"
 	quiet ./build/tcrig run --sim --speed max --truth "$tmp/$tw-hidden.conf" --no-twin --quiet \
@@ -121,6 +122,6 @@ for tw in quick lin; do
 	o=$(./build/tcrig diagnose "$tmp/d-$tw.h5" -c "$tmp/$tw.conf" --json --quiet)
 	echo "$o" | /usr/bin/python3 -c 'import json,sys
 d=json.load(sys.stdin); tw=sys.argv[1]
-what={"quick":"the quick twin (linear gravel, 12.5 mm zones, 120 s heat steps)","lin":"the twin at its default resolution (5 mm zones, the composite 10 x 10 x 5 mm), linear gravel, sensitivities at 12.5 mm"}[tw]
+what={"quick":"the quick twin (linear gravel, 12.5 mm zones, 120 s heat steps)","lin":"the twin at its default resolution (5 mm zones, the composite 10 x 10 x 5 mm), linear gravel, sensitivities at 12.5 mm","dem":"the shipped default twin (DEM gravel), its session made by itself"}[tw]
 print("diagnose: 9-hour session at 1 Hz, all %d candidates, %s: %.1f s wall, %d twin runs (%d for sensitivities), missing %s" % (len(d["candidates"]), what, d["wall_s"], d["twin_runs"], d["twin_runs_fd"], ",".join(d["missing"]) or "none"))' "$tw"
 done
