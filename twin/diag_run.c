@@ -1472,12 +1472,14 @@ static int cmp_on_top(const void *a, const void *b)
 #define ON_TOP_TRIES 2 /* the best few on top are refitted jointly in turn, until one is named */
 
 /* The joint refit of the accepted and candidate t on top of them; 1 (and d updated) where t
- * pays for itself, inside its bounds, and passes the plausibility checks on what it adds. */
+ * pays for itself, inside its bounds, and passes the plausibility checks on what it adds.
+ * *implausible is set where it failed those checks. The candidate's own checks (against the
+ * baseline) stay as they were unless it is accepted: then they are those of what it adds. */
 static int try_on_top(struct ctx *x, struct tc_diagnosis *d, struct on_top *t, double ssr_cur,
-		      double *r_before, double *r_after, double *pred)
+		      double *r_before, double *r_after, double *pred, int *implausible)
 {
 	struct tc_diag_candidate joint[TC_DIAG_MAX_MISSING], *jp[TC_DIAG_MAX_MISSING];
-	struct tc_diag_candidate *cd = &d->cand[t->i];
+	struct tc_diag_candidate *cd = &d->cand[t->i], chk = *cd;
 	int nj = d->nmissing, rc;
 	double ssr2, dbic, rm, neff, expl;
 	struct trial tr = {0}, without;
@@ -1505,12 +1507,15 @@ static int try_on_top(struct ctx *x, struct tc_diagnosis *d, struct on_top *t, d
 	if ((rc = predict_trial(x, &without, pred)) < 0)
 		return rc;
 	residual(x, pred, r_before);
-	plausibility(x, tr.ops[nj], r_before, r_after, cd);
+	plausibility(x, tr.ops[nj], r_before, r_after, &chk);
+	*implausible = !chk.plausible;
 	logf_(x, "with %s added: explains %.1f %% of what remained, ΔBIC %.1f%s", t->c.effect,
-	      100 * expl, dbic, cd->plausible ? "" : ", fails a plausibility check");
+	      100 * expl, dbic, chk.plausible ? "" : ", fails a plausibility check");
 	if (!(dbic < ACCEPT_BIC) || expl < ACCEPT_EXPLAINED || at_bound(&joint[nj]) ||
-	    !cd->plausible)
+	    !chk.plausible)
 		return 0;
+	cd->nchecks = chk.nchecks;
+	memcpy(cd->check, chk.check, sizeof(cd->check));
 	for (int k = 0; k < nj; k++)
 		memcpy(d->cand[d->missing[k]].p, joint[k].p, sizeof(joint[k].p));
 	memcpy(cd->p, joint[nj].p, sizeof(joint[nj].p));
@@ -1583,11 +1588,13 @@ static int choose_missing(struct ctx *x, struct tc_diagnosis *d)
 		qsort(ot, (size_t)not, sizeof(ot[0]), cmp_on_top);
 		/* the next one is tried only where the best failed a plausibility check (one that
 		 * does not pay for itself leaves the next, which explains less, no better off) */
+		int implausible = 1;
+
 		for (int k = 0; k < not && k < ON_TOP_TRIES && !named; k++) {
-			if (ot[k].c.explained < ACCEPT_EXPLAINED ||
-			    (k > 0 && d->cand[ot[k - 1].i].plausible))
+			if (ot[k].c.explained < ACCEPT_EXPLAINED || !implausible)
 				break;
-			named = try_on_top(x, d, &ot[k], ssr_cur, r2, r, pred);
+			implausible = 0;
+			named = try_on_top(x, d, &ot[k], ssr_cur, r2, r, pred, &implausible);
 			if (named < 0) {
 				rc = named;
 				goto out;
